@@ -1,0 +1,3 @@
+from pbdcell.cli import main
+
+raise SystemExit(main())
