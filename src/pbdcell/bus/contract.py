@@ -1,0 +1,214 @@
+"""The bus contract: every key expression, its schema, rate and publisher.
+
+This module is the single source of `docs/topics.md` (`python -m pbdcell.bus.contract`
+writes it; a test checks that the page matches). Keys live under a per-cell prefix
+`pbd/<cell-id>/`, then the *owning service*, so an access-control rule "capture may
+publish only its own keys" is one key expression: `pbd/*/capture/**`.
+
+Conventions
+- streams:   pbd/<cell>/<service>/<stream>
+- commands:  pbd/<cell>/<service>/cmd/<command>   (queryables of the owning service)
+- health:    pbd/<cell>/health/<service>          (liveliness tokens)
+Bump CONTRACT_VERSION for any incompatible change (a schema's major version, a key).
+"""
+from __future__ import annotations
+
+import re
+import sys
+from dataclasses import dataclass
+
+from pbdcell.bus.schema import Field, Schema
+
+CONTRACT_VERSION = 1
+PREFIX = "pbd"
+_CELL_ID = re.compile(r"^[a-z0-9][a-z0-9_-]{0,62}$")
+
+
+def check_cell_id(cell_id: str) -> str:
+    if not _CELL_ID.match(cell_id):
+        raise ValueError(f"cell id {cell_id!r}: use 1-63 lower-case letters, digits, '-' or '_'")
+    return cell_id
+
+
+@dataclass(frozen=True)
+class Topic:
+    key: str  # template with {cell}
+    schema: Schema
+    publisher: str
+    rate: str
+    doc: str
+
+    def key_for(self, cell_id: str) -> str:
+        return self.key.format(cell=check_cell_id(cell_id))
+
+
+def health_key(cell_id: str, service: str) -> str:
+    return f"{PREFIX}/{check_cell_id(cell_id)}/health/{service}"
+
+
+def command_key(cell_id: str, service: str, command: str) -> str:
+    return f"{PREFIX}/{check_cell_id(cell_id)}/{service}/cmd/{command}"
+
+
+def cell_key(cell_id: str, rest: str = "**") -> str:
+    return f"{PREFIX}/{check_cell_id(cell_id)}/{rest}"
+
+
+_RIGID_BODY_DOC = (
+    "list of {id: int, position_mm: [x,y,z], orientation_xyzw: [qx,qy,qz,qw], "
+    "mean_error_mm: float, tracking_valid: bool}"
+)
+
+MOCAP_FRAME = Schema(
+    "pbdcell.mocap.frame", 1, "One motion-capture frame, positions in mm in the mocap frame (Motive: Y up).",
+    (
+        Field("seq", "int", "capture's own counter, +1 per published frame; a jump means frames lost on the bus"),
+        Field("frame", "int", "Motive's frame number"),
+        Field("source", "str", "natnet | replay | sim"),
+        Field("mocap_timestamp_s", "float", "Motive's timestamp (s since its start); null on NatNet 2.5", nullable=True),
+        Field("receive_time_ns", "int", "wall clock (Unix ns) when capture read the datagram"),
+        Field("latency_s", "float", "Motive's system latency, camera exposure to transmit (NatNet >= 3.0)", nullable=True),
+        Field("markers_mm", "vec3_list", "every marker position of the frame (labeled and unlabeled)"),
+        Field("marker_ids", "list", "NatNet marker id per marker (model << 16 | marker), 0 if none"),
+        Field("rigid_bodies", "list", _RIGID_BODY_DOC),
+    ),
+)
+
+CAPTURE_STATUS = Schema(
+    "pbdcell.capture.status", 1, "Capture health and counters.",
+    (
+        Field("source", "str", "natnet | replay | sim"),
+        Field("connected", "bool", "the server answered (always true for replay and sim)"),
+        Field("server", "dict", "{app_name, app_version, natnet_version} from SERVERINFO", nullable=True),
+        Field("natnet_version", "list", "[major, minor] decoding in force", nullable=True),
+        Field("packets", "int", "datagrams received"),
+        Field("frames", "int", "frames published"),
+        Field("bad_packets", "int", "datagrams counted and skipped"),
+        Field("bad_packet_reasons", "dict", "{reason: count}"),
+        Field("gaps", "int", "Motive frame numbers never received"),
+        Field("frame_rate_hz", "float", "measured over the last second"),
+        Field("latency_ms_p50", "float", "receive-to-publish plus Motive latency, median of the last second", nullable=True),
+    ),
+)
+
+TIP_POSE = Schema(
+    "pbdcell.tracker.tip", 1, "The pointer's tip-ball centre and orientation, mm in the mocap frame.",
+    (
+        Field("seq", "int", "tracker's own counter"),
+        Field("frame", "int", "Motive's frame number the pose comes from"),
+        Field("mocap_timestamp_s", "float", "copied from the frame", nullable=True),
+        Field("receive_time_ns", "int", "copied from the frame: when capture read the datagram"),
+        Field("tip_mm", "vec3", "tip-ball centre"),
+        Field("orientation_xyzw", "quat", "pointer frame to mocap frame"),
+        Field("residual_mm", "float", "RMS marker fit residual"),
+        Field("quality", "float", "1 = perfect fit, 0 = at the rejection threshold"),
+        Field("method", "str", "markers | rigid_body"),
+    ),
+)
+
+TRACKER_STATUS = Schema(
+    "pbdcell.tracker.status", 1, "Tracker health and counters.",
+    (
+        Field("model", "str", "pointer model name"),
+        Field("frames", "int", "frames received"),
+        Field("tips", "int", "tip poses published"),
+        Field("rejected", "dict", "{reason: count} of frames where the model did not fit"),
+        Field("rate_hz", "float", "tip poses per second over the last second"),
+    ),
+)
+
+SIM_TRUTH = Schema(
+    "pbdcell.sim.truth", 1, "Ground truth of the simulated Motive, per frame (simulation only).",
+    (
+        Field("frame", "int", "the NatNet frame number it belongs to"),
+        Field("scenario", "str", "scenario name"),
+        Field("tip_mm", "vec3", "true tip-ball centre, mocap frame"),
+        Field("phase", "str", "air | rest | x_line | y_line | seam | transfer"),
+        Field("seam", "str", "seam id while tracing one", nullable=True),
+    ),
+)
+
+SIM_SCENARIO = Schema(
+    "pbdcell.sim.scenario", 1, "The scenario now playing and its full ground truth (simulation only).",
+    (
+        Field("scenario", "str", "scenario name"),
+        Field("started_frame", "int", "first NatNet frame of this scenario"),
+        Field("truth", "dict", "user frame, seams, phases, noise model, seed (see docs/simulation.md)"),
+    ),
+)
+
+COMMAND = Schema(
+    "pbdcell.command", 1, "The payload of a query to pbd/<cell>/<service>/cmd/<command>.",
+    (
+        Field("args", "dict", "command arguments"),
+        Field("operator", "str", "who asked (logged by the owner)", nullable=True),
+    ),
+)
+
+REPLY = Schema(
+    "pbdcell.reply", 1, "The reply to a command.",
+    (
+        Field("ok", "bool", "done as asked"),
+        Field("error", "str", "why not, when ok is false", nullable=True),
+        Field("result", "any", "command-specific result", nullable=True),
+    ),
+)
+
+TOPICS: dict[str, Topic] = {
+    "mocap_frames": Topic("pbd/{cell}/capture/frames", MOCAP_FRAME, "capture", "mocap rate (120 Hz V120:Trio, up to 1 kHz)",
+                          "Every frame from Motive (or replay, or the in-process simulator), decoded."),
+    "capture_status": Topic("pbd/{cell}/capture/status", CAPTURE_STATUS, "capture", "1 Hz", "Counters and connection."),
+    "tip_pose": Topic("pbd/{cell}/tracker/tip", TIP_POSE, "tracker", "mocap rate, frames that fit",
+                      "The tip pose; frames where the pointer model does not fit are counted, not published."),
+    "tracker_status": Topic("pbd/{cell}/tracker/status", TRACKER_STATUS, "tracker", "1 Hz", "Counters."),
+    "sim_truth": Topic("pbd/{cell}/sim/truth", SIM_TRUTH, "sim", "mocap rate", "Ground truth per frame."),
+    "sim_scenario": Topic("pbd/{cell}/sim/scenario", SIM_SCENARIO, "sim", "at each scenario start",
+                          "Ground truth of the scenario now playing."),
+}
+
+# Services that declare a liveliness token at pbd/<cell>/health/<service>.
+SERVICES = ("capture", "tracker", "calibrator", "planner", "robot-gateway", "ui", "sim", "sim-robot")
+
+
+def render_markdown() -> str:
+    """docs/topics.md, generated from this module."""
+    out = [
+        "# The bus contract",
+        "",
+        f"Contract version **{CONTRACT_VERSION}**. Generated from `src/pbdcell/bus/contract.py` by",
+        "`python -m pbdcell.bus.contract > docs/topics.md`; a test fails when this page and the code differ.",
+        "",
+        "## Conventions",
+        "",
+        "- Every key starts with `pbd/<cell-id>/`; the cell id is 1-63 of `a-z 0-9 - _`.",
+        "- Streams: `pbd/<cell>/<service>/<stream>`, published only by the owning service.",
+        "- Commands: `pbd/<cell>/<service>/cmd/<command>`, a queryable of the owning service; the query payload",
+        "  is a `pbdcell.command` message, the reply a `pbdcell.reply` message.",
+        "- Health: a liveliness token `pbd/<cell>/health/<service>` for as long as the service runs",
+        f"  (services: {', '.join('`' + s + '`' for s in SERVICES)}).",
+        "- Payloads: msgpack maps with `encoding=application/msgpack;<schema>.v<version>`. Every message carries",
+        "  `schema` (name) and `v` (major version). Decoders accept unknown extra fields and refuse missing or",
+        "  mistyped required ones, so adding an optional field is compatible; anything else bumps `v`.",
+        "- Units: mm, degrees, seconds; wall-clock times in Unix nanoseconds (`*_time_ns`).",
+        "- Services are Zenoh clients of the cell router with explicit endpoints; multicast scouting is off.",
+        "",
+        "## Topics",
+        "",
+        "| key | schema | publisher | rate | what |",
+        "|---|---|---|---|---|",
+    ]
+    for topic in TOPICS.values():
+        out.append(f"| `{topic.key.replace('{cell}', '<cell>')}` | `{topic.schema.name}` v{topic.schema.version} "
+                   f"| {topic.publisher} | {topic.rate} | {topic.doc} |")
+    out += ["", "## Schemas", ""]
+    for schema in (*{t.schema.name: t.schema for t in TOPICS.values()}.values(), COMMAND, REPLY):
+        out += [f"### `{schema.name}` v{schema.version}", "", schema.doc, "", "| field | type | what |", "|---|---|---|"]
+        for f in schema.fields:
+            kind = f.kind + (" or null" if f.nullable else "") + ("" if f.required else ", optional")
+            out.append(f"| `{f.name}` | {kind} | {f.doc} |")
+        out.append("")
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    sys.stdout.write(render_markdown())

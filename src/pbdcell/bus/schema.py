@@ -1,0 +1,115 @@
+"""Message schemas: plain dicts on the wire, msgpack-encoded, checked on both ends.
+
+Every message carries `schema` (its name) and `v` (its major version). A decoder
+accepts any message of the same name and major version, ignores fields it does not
+know (so a publisher may add optional fields without breaking subscribers) and
+refuses one whose required fields are missing or of the wrong type.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+
+from pbdcell.errors import PbdError
+
+MSGPACK = "application/msgpack"
+
+
+class MessageError(PbdError):
+    """A message that does not match its schema."""
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_vector(value: Any, size: int) -> bool:
+    return isinstance(value, (list, tuple)) and len(value) == size and all(map(_is_number, value))
+
+
+_KIND_CHECKS = {
+    "int": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    "float": _is_number,
+    "finite": lambda v: _is_number(v) and math.isfinite(v),
+    "str": lambda v: isinstance(v, str),
+    "bool": lambda v: isinstance(v, bool),
+    "vec3": lambda v: _is_vector(v, 3),
+    "quat": lambda v: _is_vector(v, 4),
+    "mat3": lambda v: isinstance(v, (list, tuple)) and len(v) == 3 and all(_is_vector(r, 3) for r in v),
+    "vec3_list": lambda v: isinstance(v, (list, tuple)) and all(_is_vector(p, 3) for p in v),
+    "list": lambda v: isinstance(v, (list, tuple)),
+    "dict": lambda v: isinstance(v, dict),
+    "any": lambda v: True,
+}
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    kind: str
+    doc: str
+    required: bool = True
+    nullable: bool = False
+
+    def __post_init__(self) -> None:
+        if self.kind not in _KIND_CHECKS:
+            raise ValueError(f"unknown field kind {self.kind!r}")
+
+    def check(self, value: Any) -> bool:
+        if value is None:
+            return self.nullable
+        return _KIND_CHECKS[self.kind](value)
+
+
+@dataclass(frozen=True)
+class Schema:
+    name: str
+    version: int
+    doc: str
+    fields: tuple[Field, ...] = field(default_factory=tuple)
+
+    @property
+    def encoding(self) -> str:
+        return f"{MSGPACK};{self.name}.v{self.version}"
+
+    def build(self, **values: Any) -> dict:
+        """A checked message of this schema from keyword fields."""
+        message = {"schema": self.name, "v": self.version, **values}
+        return self.check(message)
+
+    def check(self, message: Any) -> dict:
+        if not isinstance(message, dict):
+            raise MessageError(f"{self.name}: expected a map, got {type(message).__name__}")
+        if message.get("schema") != self.name:
+            raise MessageError(f"expected schema {self.name!r}, got {message.get('schema')!r}")
+        if message.get("v") != self.version:
+            raise MessageError(f"{self.name}: version {message.get('v')!r} not supported (speaks v{self.version})")
+        for f in self.fields:
+            if f.name not in message:
+                if f.required:
+                    raise MessageError(f"{self.name}: missing field {f.name!r}")
+                continue
+            if not f.check(message[f.name]):
+                raise MessageError(f"{self.name}: field {f.name!r} is not a valid {f.kind}: {message[f.name]!r:.80}")
+        return message
+
+    def encode(self, message: dict) -> bytes:
+        return msgpack.packb(self.check(message), use_bin_type=True)
+
+    def decode(self, payload: bytes) -> dict:
+        try:
+            message = msgpack.unpackb(payload, raw=False, strict_map_key=False)
+        except (ValueError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError) as error:
+            raise MessageError(f"{self.name}: not msgpack ({error})") from None
+        return self.check(message)
+
+
+def decode_any(payload: bytes) -> Any:
+    """Decode a msgpack payload without a schema (for tools that watch every topic)."""
+    try:
+        return msgpack.unpackb(payload, raw=False, strict_map_key=False)
+    except (ValueError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError) as error:
+        raise MessageError(f"not msgpack ({error})") from None

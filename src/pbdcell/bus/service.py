@@ -1,0 +1,204 @@
+"""The service skeleton: one Zenoh session, a liveliness token, clean shutdown.
+
+    with running("tracker", bus) as svc:
+        tips = svc.publisher(TOPICS["tip_pose"])
+        svc.subscribe(TOPICS["mocap_frames"], on_frame)
+        svc.every(1.0, publish_status)
+        svc.wait()
+
+SIGTERM and SIGINT set `svc.stop`; leaving the block undeclares everything and
+closes the session (a process that exits with an open session and a callback
+subscriber hangs). Handlers run on one worker thread per subscription, fed by a
+bounded queue, so a slow handler never blocks Zenoh's receive path.
+"""
+from __future__ import annotations
+
+import contextlib
+import queue
+import signal
+import threading
+from typing import Any, Callable, Iterator
+
+import zenoh
+
+from pbdcell.bus.config import BusConfig
+from pbdcell.bus.contract import COMMAND, REPLY, Topic, command_key, health_key
+from pbdcell.bus.logs import StructLog, setup_logging
+from pbdcell.bus.schema import MessageError, Schema
+from pbdcell.errors import PbdError
+
+
+class Publisher:
+    def __init__(self, session: zenoh.Session, key: str, schema: Schema, *, reliable: bool) -> None:
+        self.key, self.schema = key, schema
+        self._encoding = zenoh.Encoding(schema.encoding)
+        self._pub = session.declare_publisher(
+            key,
+            encoding=self._encoding,
+            # BLOCK: frames and poses are never dropped on the way; back-pressure reaches us instead.
+            congestion_control=zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP,
+            express=True,
+        )
+        self.last: dict | None = None
+
+    def send(self, message: dict) -> None:
+        payload = self.schema.encode(message)
+        self.last = message
+        self._pub.put(payload)
+
+    def undeclare(self) -> None:
+        self._pub.undeclare()
+
+
+class Service:
+    """What a running service holds; built by `running()`."""
+
+    def __init__(self, name: str, bus: BusConfig, session: zenoh.Session, log: StructLog) -> None:
+        self.name, self.bus, self.session, self.log = name, bus, session, log
+        self.cell_id = bus.cell_id
+        self.stop = threading.Event()
+        self.bad_messages = 0
+        self._threads: list[threading.Thread] = []
+        self._declared: list[Any] = []
+
+    def key(self, topic: Topic) -> str:
+        return topic.key_for(self.cell_id)
+
+    def publisher(self, topic: Topic, *, reliable: bool = True, latched: bool = False) -> Publisher:
+        """A publisher of the topic; `latched` also answers queries with its last message (late joiners)."""
+        pub = Publisher(self.session, self.key(topic), topic.schema, reliable=reliable)
+        self._declared.append(pub)
+        if latched:
+            def answer(query: zenoh.Query) -> None:
+                if pub.last is not None:
+                    query.reply(pub.key, pub.schema.encode(pub.last), encoding=zenoh.Encoding(pub.schema.encoding))
+            self._declared.append(self.session.declare_queryable(pub.key, answer, complete=True))
+        return pub
+
+    def subscribe(self, topic: Topic | str, handler: Callable[[dict], None], *,
+                  schema: Schema | None = None, queue_size: int = 8192) -> None:
+        """Decode every sample with the topic's schema and hand it to `handler` on a worker thread.
+
+        Undecodable samples are counted and logged, never raised. If the queue overflows
+        (handler far slower than the stream) the newest sample is dropped and counted.
+        """
+        key = topic if isinstance(topic, str) else self.key(topic)
+        schema = schema or topic.schema  # type: ignore[union-attr]
+        inbox: queue.Queue = queue.Queue(maxsize=queue_size)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind != zenoh.SampleKind.PUT:
+                return
+            try:
+                inbox.put_nowait(sample.payload.to_bytes())
+            except queue.Full:
+                self.bad_messages += 1
+
+        def work() -> None:
+            while not self.stop.is_set():
+                try:
+                    payload = inbox.get(timeout=0.2)
+                except queue.Empty:
+                    continue
+                try:
+                    message = schema.decode(payload)
+                except MessageError as error:
+                    self.bad_messages += 1
+                    self.log.warning("bad message", key=key, error=str(error))
+                    continue
+                try:
+                    handler(message)
+                except Exception:  # a handler bug must not kill the service's intake
+                    self.log.error("handler failed", key=key, exc_info=True)
+
+        self._start_thread(work, f"sub:{key}")
+        self._declared.append(self.session.declare_subscriber(key, on_sample))
+
+    def command(self, name: str, handler: Callable[[dict, str | None], Any]) -> None:
+        """Serve pbd/<cell>/<service>/cmd/<name>; `handler(args, operator)` returns the result or raises PbdError."""
+        key = command_key(self.cell_id, self.name, name)
+        encoding = zenoh.Encoding(REPLY.encoding)
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                request = COMMAND.decode(query.payload.to_bytes()) if query.payload else COMMAND.build(args={})
+                self.log.info("command", command=name, operator=request.get("operator"), args=request["args"])
+                reply = REPLY.build(ok=True, error=None, result=handler(request["args"], request.get("operator")))
+            except (PbdError, MessageError) as error:
+                reply = REPLY.build(ok=False, error=str(error), result=None)
+            except Exception as error:
+                self.log.error("command failed", command=name, exc_info=True)
+                reply = REPLY.build(ok=False, error=f"internal error: {error}", result=None)
+            query.reply(key, REPLY.encode(reply), encoding=encoding)
+
+        self._declared.append(self.session.declare_queryable(key, on_query, complete=True))
+
+    def every(self, period_s: float, task: Callable[[], None]) -> None:
+        def loop() -> None:
+            while not self.stop.wait(period_s):
+                try:
+                    task()
+                except Exception:
+                    self.log.error("periodic task failed", exc_info=True)
+
+        self._start_thread(loop, f"every:{getattr(task, '__name__', 'task')}")
+
+    def thread(self, target: Callable[[], None], name: str) -> None:
+        """Run `target` on a thread that the service joins at shutdown (it must watch `self.stop`)."""
+        self._start_thread(target, name)
+
+    def wait(self) -> None:
+        while not self.stop.wait(0.5):
+            pass
+
+    def _start_thread(self, target: Callable[[], None], name: str) -> None:
+        thread = threading.Thread(target=target, name=name, daemon=True)
+        thread.start()
+        self._threads.append(thread)
+
+    def _shutdown(self) -> None:
+        self.stop.set()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        for declared in reversed(self._declared):
+            with contextlib.suppress(Exception):
+                declared.undeclare()
+
+
+def request(session: zenoh.Session, cell_id: str, service: str, command: str, args: dict | None = None,
+            *, operator: str | None = None, timeout_s: float = 5.0) -> dict:
+    """Send a command and wait for the reply; raises PbdError if nobody answers."""
+    key = command_key(cell_id, service, command)
+    payload = COMMAND.encode(COMMAND.build(args=args or {}, operator=operator))
+    for reply in session.get(key, payload=payload, timeout=timeout_s):
+        if reply.ok is not None:
+            return REPLY.decode(reply.ok.payload.to_bytes())
+        raise PbdError(f"{service} {command}: {reply.err.payload.to_bytes().decode(errors='replace')}")
+    raise PbdError(f"{service} {command}: no answer (is the {service} service running?)")
+
+
+@contextlib.contextmanager
+def running(name: str, bus: BusConfig, *, log_level: str = "info") -> Iterator[Service]:
+    log = setup_logging(name, log_level)
+    log.info("starting", cell=bus.cell_id, connect=list(bus.connect), user=bus.user)
+    stop_requested = threading.Event()
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            previous[signum] = signal.signal(signum, lambda *_: stop_requested.set())
+    session = zenoh.open(bus.zenoh_config_object())
+    svc = Service(name, bus, session, log)
+    watcher = threading.Thread(target=lambda: (stop_requested.wait(), svc.stop.set()), daemon=True)
+    watcher.start()
+    token = session.liveliness().declare_token(health_key(bus.cell_id, name))
+    try:
+        log.info("running")
+        yield svc
+    finally:
+        svc._shutdown()
+        with contextlib.suppress(Exception):
+            token.undeclare()
+        session.close()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        log.info("stopped")

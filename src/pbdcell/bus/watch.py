@@ -1,0 +1,80 @@
+"""`pbdcell watch KEY`: print live bus messages as JSON lines."""
+from __future__ import annotations
+
+import argparse
+import json
+import queue
+import signal
+import sys
+import threading
+
+import zenoh
+
+from pbdcell.bus.config import ConfigError, load_bus_config
+from pbdcell.bus.contract import TOPICS, cell_key
+from pbdcell.bus.schema import MessageError, decode_any
+
+
+def resolve_key(name: str, cell_id: str) -> str:
+    """A topic name from the contract (`tip_pose`), a key relative to the cell (`tracker/**`), or a full key."""
+    if name in TOPICS:
+        return TOPICS[name].key_for(cell_id)
+    if name.startswith("pbd/"):
+        return name
+    return cell_key(cell_id, name)
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell watch", description=__doc__)
+    parser.add_argument("key", nargs="?", default="**",
+                        help="topic name (e.g. tip_pose), key under the cell (tracker/**) or full key; default all")
+    parser.add_argument("--count", "-n", type=int, default=0, help="stop after N messages")
+    parser.add_argument("--connect", "-e", action="append", help="router endpoint (default from PBD_ZENOH_CONNECT)")
+    parser.add_argument("--cell", help="cell id (default from PBD_CELL_ID)")
+    parser.add_argument("--health", action="store_true", help="watch service liveliness instead of data")
+    args = parser.parse_args(argv)
+    try:
+        bus = load_bus_config(cell_id=args.cell, connect=args.connect)
+    except ConfigError as error:
+        print(f"pbdcell watch: {error}", file=sys.stderr)
+        return 1
+    inbox: queue.Queue = queue.Queue(maxsize=10000)
+    stop = threading.Event()
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(signum, lambda *_: stop.set())
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        try:
+            inbox.put_nowait((str(sample.key_expr), sample.kind, sample.payload.to_bytes()))
+        except queue.Full:
+            pass
+
+    with zenoh.open(bus.zenoh_config_object()) as session:
+        if args.health:
+            key = cell_key(bus.cell_id, "health/*")
+            sub = session.liveliness().declare_subscriber(key, on_sample, history=True)
+        else:
+            key = resolve_key(args.key, bus.cell_id)
+            sub = session.declare_subscriber(key, on_sample)
+        print(f"# watching {key}", file=sys.stderr, flush=True)
+        seen = 0
+        try:
+            while not stop.is_set() and (args.count == 0 or seen < args.count):
+                try:
+                    key_expr, kind, payload = inbox.get(timeout=0.2)
+                except queue.Empty:
+                    continue
+                seen += 1
+                if args.health:
+                    line = {"key": key_expr, "alive": kind == zenoh.SampleKind.PUT}
+                else:
+                    try:
+                        line = {"key": key_expr, "value": decode_any(payload)}
+                    except MessageError as error:
+                        line = {"key": key_expr, "error": str(error), "bytes": len(payload)}
+                print(json.dumps(line, default=repr), flush=True)
+        except BrokenPipeError:
+            pass
+        finally:
+            sub.undeclare()
+    return 0
