@@ -1,0 +1,1 @@
+"""The tracker service: the pointer's tip pose from every mocap frame."""

@@ -91,6 +91,14 @@ CAPTURE_STATUS = Schema(
     ),
 )
 
+MOCAP_MODELS = Schema(
+    "pbdcell.mocap.models", 1, "Motive's model definitions (rigid bodies, marker sets), as decoded from NAT_MODELDEF.",
+    (
+        Field("natnet_version", "list", "[major, minor] of the server"),
+        Field("descriptions", "list", "the decoded descriptions, see docs/natnet-codec.md"),
+    ),
+)
+
 TIP_POSE = Schema(
     "pbdcell.tracker.tip", 1, "The pointer's tip-ball centre and orientation, mm in the mocap frame.",
     (
@@ -158,6 +166,8 @@ TOPICS: dict[str, Topic] = {
     "mocap_frames": Topic("pbd/{cell}/capture/frames", MOCAP_FRAME, "capture", "mocap rate (120 Hz V120:Trio, up to 1 kHz)",
                           "Every frame from Motive (or replay, or the in-process simulator), decoded."),
     "capture_status": Topic("pbd/{cell}/capture/status", CAPTURE_STATUS, "capture", "1 Hz", "Counters and connection."),
+    "mocap_models": Topic("pbd/{cell}/capture/models", MOCAP_MODELS, "capture", "at start and when Motive's models change",
+                          "Latched: a query on the key returns the last definitions."),
     "tip_pose": Topic("pbd/{cell}/tracker/tip", TIP_POSE, "tracker", "mocap rate, frames that fit",
                       "The tip pose; frames where the pointer model does not fit are counted, not published."),
     "tracker_status": Topic("pbd/{cell}/tracker/status", TRACKER_STATUS, "tracker", "1 Hz", "Counters."),

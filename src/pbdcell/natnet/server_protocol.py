@@ -32,7 +32,7 @@ class ServerIdentity:
 @dataclass
 class NatNetServer:
     identity: ServerIdentity
-    model_definitions: dict = field(default_factory=lambda: {"message": "MODELDEF", "datasets": []})
+    model_definitions: dict = field(default_factory=lambda: {"message": "MODELDEF", "descriptions": []})
     bad_packets: int = 0
     _clients: dict[Address, float] = field(default_factory=dict)
 

@@ -1,0 +1,198 @@
+"""capture: NatNet frames from Motive (live), a recording (replay) or the simulator (sim), onto the bus.
+
+Every frame is published on `mocap_frames` with Motive's timestamp, the wall-clock
+receive time and Motive's own latency; bad packets and lost frame numbers are counted
+on `capture_status`, never raised.
+"""
+from __future__ import annotations
+
+import argparse
+import select
+import statistics
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
+from pbdcell.bus.contract import CAPTURE_STATUS, MOCAP_MODELS, TOPICS
+from pbdcell.bus.service import Service, running
+from pbdcell.errors import PbdError
+from pbdcell.mocap import mocap_frame_message
+from pbdcell.natnet import client_protocol as proto
+from pbdcell_capture import sockets
+
+
+@dataclass(frozen=True)
+class CaptureSettings:
+    source: str = "natnet"  # natnet | replay | sim
+    server: str = "127.0.0.1"  # Motive's address
+    command_port: int = 1510
+    data_port: int = 1511
+    multicast_group: str = "239.255.42.99"
+    unicast: bool = False
+    interface: str = "0.0.0.0"  # local address: multicast membership and command socket
+    natnet_version: str = ""  # force a version ("2.9") for servers that never send SERVERINFO
+    replay_file: str = ""  # a pcap/pcapng of Motive traffic
+    replay_speed: float = 1.0  # 0 = as fast as possible
+    replay_loop: bool = False
+    sim_scenario: str = "demo"
+    sim_rate_hz: float = 120.0
+    sim_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.source not in ("natnet", "replay", "sim"):
+            raise ValueError(f"source must be natnet, replay or sim, not {self.source!r}")
+        if self.source == "replay" and not self.replay_file:
+            raise ValueError("source replay needs replay_file")
+
+
+class Publishing:
+    """Frames and counters on the bus, whatever the source."""
+
+    def __init__(self, svc: Service, source: str, client: proto.NatNetClient) -> None:
+        self.svc, self.source, self.client = svc, source, client
+        self.frames = svc.publisher(TOPICS["mocap_frames"])
+        self.models = svc.publisher(TOPICS["mocap_models"], latched=True)
+        self.status = svc.publisher(TOPICS["capture_status"], reliable=False)
+        self.seq = 0
+        self._window: list[tuple[float, float | None]] = []  # (publish time, latency ms)
+        self._logged_reasons: set[str] = set()
+
+    def handle(self, events: list[proto.Event], receive_time_ns: int) -> None:
+        for event in events:
+            if isinstance(event, proto.Frame):
+                self.frame(event.message, receive_time_ns)
+            elif isinstance(event, proto.ServerInfo):
+                self.svc.log.info("server", app=event.info.get("app_name"), app_version=event.info.get("app_version"),
+                                  natnet_version=event.info.get("natnet_version"))
+            elif isinstance(event, proto.ModelDefinitions):
+                self.models.send(MOCAP_MODELS.build(natnet_version=list(self.client.version),
+                                                    descriptions=event.message.get("descriptions", [])))
+            elif isinstance(event, proto.BadPacket) and event.reason not in self._logged_reasons:
+                self._logged_reasons.add(event.reason)  # the first of each kind; the rest are counted
+                self.svc.log.warning("bad packet", reason=event.reason, size=event.size, detail=event.detail)
+
+    def frame(self, frame: dict, receive_time_ns: int) -> None:
+        clock = (self.client.server or {}).get("clock_frequency_hz")
+        message = mocap_frame_message(frame, seq=self.seq, source=self.source,
+                                      receive_time_ns=receive_time_ns, clock_frequency_hz=clock)
+        self.frames.send(message)
+        self.seq += 1
+        done_ns = time.time_ns()
+        latency = (done_ns - receive_time_ns) / 1e6 + (message["latency_s"] or 0.0) * 1e3
+        self._window.append((done_ns / 1e9, latency))
+
+    def publish_status(self) -> None:
+        now = time.time()
+        self._window = [w for w in self._window if now - w[0] <= 1.0]
+        stats, server = self.client.stats, self.client.server
+        self.status.send(CAPTURE_STATUS.build(
+            source=self.source,
+            connected=self.client.connected or self.source != "natnet",
+            server=None if server is None else {k: server.get(k) for k in ("app_name", "app_version", "natnet_version")},
+            natnet_version=list(self.client.version) if self.client.version else None,
+            packets=stats.packets, frames=self.seq, bad_packets=stats.bad_packets,
+            bad_packet_reasons=dict(stats.bad_packet_reasons), gaps=stats.gaps,
+            frame_rate_hz=float(len(self._window)),
+            latency_ms_p50=statistics.median(w[1] for w in self._window) if self._window else None,
+        ))
+
+
+def run_natnet(svc: Service, settings: CaptureSettings, client: proto.NatNetClient, out: Publishing) -> None:
+    command = sockets.command_socket(settings.interface if settings.unicast else "0.0.0.0")
+    listening = [command]
+    if not settings.unicast:
+        listening.append(sockets.multicast_socket(settings.multicast_group, settings.data_port, settings.interface))
+    server = (settings.server, settings.command_port)
+    svc.log.info("connecting", server=f"{server[0]}:{server[1]}", unicast=settings.unicast)
+    try:
+        while not svc.stop.is_set():
+            for datagram in client.poll(time.monotonic()):
+                command.sendto(datagram, server)
+            ready, _, _ = select.select(listening, [], [], 0.1)
+            for sock in ready:
+                for data in sockets.drain(sock):
+                    out.handle(client.receive(data), time.time_ns())
+    finally:
+        for sock in listening:
+            sock.close()
+
+
+def run_replay(svc: Service, settings: CaptureSettings, client: proto.NatNetClient, out: Publishing) -> None:
+    from pbdcell.natnet import pcap
+
+    datagrams = [d for d in pcap.read_udp_datagrams(Path(settings.replay_file).read_bytes())
+                 if d.src[1] in (settings.command_port, settings.data_port)]
+    if not datagrams:
+        raise PbdError(f"{settings.replay_file}: no datagrams from NatNet ports "
+                       f"{settings.command_port}/{settings.data_port}")
+    svc.log.info("replaying", file=settings.replay_file, datagrams=len(datagrams), speed=settings.replay_speed)
+    while not svc.stop.is_set():
+        start, first = time.monotonic(), datagrams[0].timestamp
+        for datagram in datagrams:
+            if settings.replay_speed > 0:
+                due = start + (datagram.timestamp - first) / settings.replay_speed
+                if svc.stop.wait(max(0.0, due - time.monotonic())):
+                    return
+            elif svc.stop.is_set():
+                return
+            out.handle(client.receive(datagram.payload), time.time_ns())
+        if not settings.replay_loop:
+            svc.log.info("replay finished", frames=out.seq)
+            svc.wait()
+            return
+
+
+def run_sim(svc: Service, settings: CaptureSettings, client: proto.NatNetClient, out: Publishing) -> None:
+    """The virtual operator in-process, without NatNet on the wire."""
+    from pbdcell.simulation import playback
+
+    frames = playback.frames(settings.sim_scenario, rate_hz=settings.sim_rate_hz, seed=settings.sim_seed)
+    period, next_due = 1.0 / settings.sim_rate_hz, time.monotonic()
+    for number, (frame, _truth) in enumerate(frames):
+        next_due += period
+        if svc.stop.wait(max(0.0, next_due - time.monotonic())):
+            return
+        if frame is not None:  # None: a dropped frame
+            client.stats.frames += 1
+            out.frame(frame, time.time_ns())
+
+
+SOURCES = {"natnet": run_natnet, "replay": run_replay, "sim": run_sim}
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell capture", description=__doc__)
+    parser.add_argument("--source", choices=sorted(SOURCES))
+    parser.add_argument("--server", help="Motive's address")
+    parser.add_argument("--command-port", type=int)
+    parser.add_argument("--data-port", type=int)
+    parser.add_argument("--multicast-group")
+    parser.add_argument("--unicast", action="store_true", default=None)
+    parser.add_argument("--interface", help="local address for multicast membership")
+    parser.add_argument("--natnet-version", help="force the decoding version, e.g. 2.9")
+    parser.add_argument("--replay-file")
+    parser.add_argument("--replay-speed", type=float)
+    parser.add_argument("--replay-loop", action="store_true", default=None)
+    parser.add_argument("--sim-scenario")
+    parser.add_argument("--sim-rate-hz", type=float)
+    args = vars(parser.parse_args(argv))
+    try:
+        settings = load_settings(CaptureSettings, "capture", **args)
+        bus = load_bus_config()
+        forced = tuple(int(p) for p in settings.natnet_version.split(".")[:2]) if settings.natnet_version else None
+    except (ConfigError, ValueError) as error:
+        print(f"pbdcell capture: {error}", file=sys.stderr)
+        return 1
+    client = proto.NatNetClient(unicast=settings.unicast, version=forced)
+    with running("capture", bus) as svc:
+        svc.log.info("settings", **asdict(settings))
+        out = Publishing(svc, settings.source, client)
+        svc.every(1.0, out.publish_status)
+        try:
+            SOURCES[settings.source](svc, settings, client, out)
+        except (PbdError, OSError) as error:
+            svc.log.error("capture stopped", error=str(error))
+            return 1
+    return 0

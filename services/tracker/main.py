@@ -1,0 +1,127 @@
+"""tracker: fit the pointer model to every mocap frame and publish the tip pose.
+
+Method `markers` finds the pointer's three markers among all markers of the frame
+(robust to ghosts and other objects); method `rigid_body` takes a Motive rigid body
+whose pivot is the tip (or sits at a known offset from it). Frames where the model
+does not fit are counted by reason on `tracker_status`, never published as tips.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
+from pbdcell.bus.contract import TIP_POSE, TOPICS, TRACKER_STATUS
+from pbdcell.bus.service import running
+from pbdcell.errors import PbdError
+from pbdcell.tracking import default_pointer_model, load_pointer_model, tip_from_rigid_body, track
+
+
+@dataclass(frozen=True)
+class TrackerSettings:
+    pointer_model: str = ""  # a pointer model JSON file; empty = the default pointer
+    method: str = "markers"  # markers | rigid_body
+    rigid_body_id: int = 1
+    tolerance_mm: float = 1.0  # pair-distance tolerance when labelling markers (about 4 sigma)
+
+    def __post_init__(self) -> None:
+        if self.method not in ("markers", "rigid_body"):
+            raise ValueError(f"method must be markers or rigid_body, not {self.method!r}")
+
+
+def rejection_kind(reason: str) -> str:
+    """A countable category for a rejection reason (the reason itself carries numbers)."""
+    for fragment, kind in (("visible", "too_few_markers"), ("match", "no_match"), ("residual", "residual")):
+        if fragment in reason:
+            return kind
+    return "other"
+
+
+class Tracker:
+    def __init__(self, settings: TrackerSettings) -> None:
+        self.settings = settings
+        self.model = (load_pointer_model(json.loads(Path(settings.pointer_model).read_text()))
+                      if settings.pointer_model else default_pointer_model())
+        self.seq = 0
+        self.frames = 0
+        self.rejected: Counter = Counter()
+        self._lock = threading.Lock()
+        self._published: list[float] = []
+
+    def tip_message(self, frame: dict) -> dict | None:
+        self.frames += 1
+        if self.settings.method == "rigid_body":
+            pose = self._rigid_body_pose(frame)
+        else:
+            pose = self._marker_pose(frame)
+        if pose is None:
+            return None
+        tip, orientation, residual, quality = pose
+        message = TIP_POSE.build(
+            seq=self.seq, frame=frame["frame"], mocap_timestamp_s=frame["mocap_timestamp_s"],
+            receive_time_ns=frame["receive_time_ns"], tip_mm=tip, orientation_xyzw=orientation,
+            residual_mm=residual, quality=quality, method=self.settings.method)
+        self.seq += 1
+        with self._lock:
+            self._published.append(time.monotonic())
+        return message
+
+    def _marker_pose(self, frame: dict):
+        result = track(self.model, frame["markers_mm"], tolerance_mm=self.settings.tolerance_mm)
+        if not result.ok:
+            self.rejected[rejection_kind(result.reason)] += 1
+            return None
+        return ([float(v) for v in result.tip_mm], [float(q) for q in result.orientation_xyzw()],
+                float(result.residual_rms_mm), float(result.quality))
+
+    def _rigid_body_pose(self, frame: dict):
+        body = next((b for b in frame["rigid_bodies"] if b["id"] == self.settings.rigid_body_id), None)
+        if body is None or not body["tracking_valid"]:
+            self.rejected["rigid_body_not_tracked"] += 1
+            return None
+        tip = tip_from_rigid_body(body["position_mm"], body["orientation_xyzw"])
+        return [float(v) for v in tip], body["orientation_xyzw"], body["mean_error_mm"], 1.0
+
+    def status(self) -> dict:
+        now = time.monotonic()
+        with self._lock:
+            self._published = [t for t in self._published if now - t <= 1.0]
+            rate = float(len(self._published))
+        return TRACKER_STATUS.build(model=self.model.name, frames=self.frames, tips=self.seq,
+                                    rejected=dict(self.rejected), rate_hz=rate)
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell tracker", description=__doc__)
+    parser.add_argument("--pointer-model", help="pointer model JSON (default: the built-in pointer)")
+    parser.add_argument("--method", choices=["markers", "rigid_body"])
+    parser.add_argument("--rigid-body-id", type=int)
+    parser.add_argument("--tolerance-mm", type=float)
+    args = vars(parser.parse_args(argv))
+    try:
+        settings = load_settings(TrackerSettings, "tracker", **args)
+        bus = load_bus_config()
+        tracker = Tracker(settings)
+    except (ConfigError, ValueError, OSError, PbdError) as error:
+        print(f"pbdcell tracker: {error}", file=sys.stderr)
+        return 1
+    with running("tracker", bus) as svc:
+        svc.log.info("pointer model", name=tracker.model.name, method=settings.method)
+        tips = svc.publisher(TOPICS["tip_pose"])
+        status = svc.publisher(TOPICS["tracker_status"], reliable=False)
+
+        def on_frame(frame: dict) -> None:
+            message = tracker.tip_message(frame)
+            if message is not None:
+                tips.send(message)
+
+        svc.subscribe(TOPICS["mocap_frames"], on_frame)
+        svc.every(1.0, lambda: status.send(tracker.status()))
+        svc.wait()
+    return 0

@@ -1,0 +1,159 @@
+"""`pbdcell up`: the whole cell as local processes, simulated by default.
+
+Starts a Zenoh router, the simulated Motive and the services, writes each one's
+log under `--log-dir`, restarts a service that crashes, prints the live tip pose
+once a second, and stops everything on Ctrl-C (SIGINT) or SIGTERM.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+RESTART_BACKOFF_S = (1.0, 2.0, 5.0, 10.0)
+
+
+@dataclass
+class Child:
+    name: str
+    args: list[str]
+    restart: bool = True
+    proc: subprocess.Popen | None = None
+    restarts: int = 0
+    next_start: float = 0.0
+    log: object = field(default=None, repr=False)
+
+
+def cell_children(args: argparse.Namespace) -> list[Child]:
+    natnet = ["--command-port", str(args.natnet_port), "--data-port", str(args.natnet_port + 1)]
+    return [
+        Child("router", ["router", "--listen", f"tcp/127.0.0.1:{args.router_port}"], restart=False),
+        Child("sim", ["sim", "--scenario", args.scenario, "--rate-hz", str(args.rate_hz), "--unicast",
+                      "--bind", "127.0.0.1", "--natnet-version", args.natnet_version, "--publish-truth", *natnet]),
+        Child("capture", ["capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
+                          "--interface", "127.0.0.1", *natnet]),
+        Child("tracker", ["tracker"]),
+    ]
+
+
+class Cell:
+    def __init__(self, children: list[Child], env: dict[str, str], log_dir: Path) -> None:
+        self.children, self.env, self.log_dir = children, env, log_dir
+        log_dir.mkdir(parents=True, exist_ok=True)
+
+    def start(self, child: Child) -> None:
+        if child.log is None:
+            child.log = open(self.log_dir / f"{child.name}.log", "ab")
+        child.proc = subprocess.Popen([sys.executable, "-m", "pbdcell", *child.args], env=self.env,
+                                      stdout=child.log, stderr=subprocess.STDOUT, start_new_session=True)
+        print(f"[up] started {child.name} (pid {child.proc.pid})", flush=True)
+
+    def supervise(self) -> None:
+        now = time.monotonic()
+        for child in self.children:
+            if child.proc is None or child.proc.poll() is None:
+                continue
+            code = child.proc.returncode
+            if not child.restart:
+                raise SystemExit(f"[up] {child.name} exited with code {code}; see {self.log_dir / child.name}.log")
+            if child.next_start == 0.0:
+                delay = RESTART_BACKOFF_S[min(child.restarts, len(RESTART_BACKOFF_S) - 1)]
+                child.next_start = now + delay
+                print(f"[up] {child.name} exited with code {code}; restarting in {delay:.0f} s", flush=True)
+            elif now >= child.next_start:
+                child.restarts += 1
+                child.next_start = 0.0
+                self.start(child)
+
+    def stop(self) -> None:
+        running = [c for c in reversed(self.children) if c.proc and c.proc.poll() is None]
+        for child in running:
+            child.proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + 10.0
+        for child in running:
+            try:
+                child.proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                print(f"[up] {child.name} did not stop; killing it", flush=True)
+                child.proc.kill()
+                child.proc.wait()
+        for child in self.children:
+            if child.log:
+                child.log.close()
+
+
+def watch_tips(env: dict[str, str], stop: threading.Event) -> None:
+    """Print the latest tip pose once a second (the newcomer's proof that the cell works)."""
+    from pbdcell.bus.config import load_bus_config
+    from pbdcell.bus.contract import TIP_POSE, TOPICS
+    import zenoh
+
+    bus = load_bus_config(env)
+    latest: queue.Queue = queue.Queue(maxsize=1)
+    count = [0]
+
+    def on_tip(sample: zenoh.Sample) -> None:
+        count[0] += 1
+        try:
+            latest.get_nowait()
+        except queue.Empty:
+            pass
+        latest.put_nowait(sample.payload.to_bytes())
+
+    with zenoh.open(bus.zenoh_config_object()) as session:
+        sub = session.declare_subscriber(TOPICS["tip_pose"].key_for(bus.cell_id), on_tip)
+        last = 0
+        while not stop.wait(1.0):
+            try:
+                tip = TIP_POSE.decode(latest.get_nowait())
+            except queue.Empty:
+                print("[up] waiting for tip poses...", flush=True)
+                continue
+            x, y, z = tip["tip_mm"]
+            print(f"[up] tip {x:9.3f} {y:9.3f} {z:9.3f} mm  frame {tip['frame']:>7}  "
+                  f"{count[0] - last:4d} Hz  residual {tip['residual_mm']:.3f} mm", flush=True)
+            last = count[0]
+        sub.undeclare()
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell up", description=__doc__)
+    parser.add_argument("--router-port", type=int, default=7447)
+    parser.add_argument("--natnet-port", type=int, default=1510, help="NatNet command port (data port is +1)")
+    parser.add_argument("--natnet-version", default="3.0")
+    parser.add_argument("--scenario", default="demo")
+    parser.add_argument("--rate-hz", type=float, default=120.0)
+    parser.add_argument("--cell", default=os.environ.get("PBD_CELL_ID", "cell1"))
+    parser.add_argument("--log-dir", default="var/logs")
+    parser.add_argument("--quiet", action="store_true", help="do not print tip poses")
+    args = parser.parse_args(argv)
+    env = {**os.environ, "PBD_CELL_ID": args.cell, "PBD_ZENOH_CONNECT": f"tcp/127.0.0.1:{args.router_port}"}
+    cell = Cell(cell_children(args), env, Path(args.log_dir))
+    stop = threading.Event()
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(signum, lambda *_: stop.set())
+    print(f"[up] cell {args.cell!r}: logs in {args.log_dir}/; Ctrl-C stops everything", flush=True)
+    try:
+        for child in cell.children:
+            cell.start(child)
+            if child.name == "router":
+                time.sleep(0.5)
+        if not args.quiet:
+            threading.Thread(target=watch_tips, args=(env, stop), daemon=True).start()
+        while not stop.wait(0.2):
+            cell.supervise()
+    except SystemExit as exit_:
+        print(exit_, file=sys.stderr)
+        return 1
+    finally:
+        print("[up] stopping", flush=True)
+        stop.set()
+        cell.stop()
+    return 0

@@ -1,0 +1,158 @@
+"""`pbdcell sim`: a simulated Motive on UDP, playing a virtual operator.
+
+On the wire it behaves like Motive: it answers CONNECT, DISCOVERY, model-definition
+and FrameRate requests on the command port and streams FRAMEOFDATA at the frame rate
+in the NatNet version asked for, to the multicast group or to each unicast client.
+With `--publish-truth` it also joins the bus as `sim` and publishes the ground truth
+of every frame, so tests and the UI can compare the cell's output with the truth.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import select
+import signal
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+from pbdcell import natnet
+from pbdcell.natnet.server_protocol import NatNetServer, ServerIdentity
+from pbdcell.natnet.versions import parse_version
+from pbdcell.simulation import playback
+
+# What a V120:Trio over USB reports: exposure to transmit ~5.5 ms, of which ~0.9 ms in software.
+SYSTEM_LATENCY_S = 0.0055
+SOFTWARE_LATENCY_S = 0.00088
+
+
+class TruthOut:
+    """Ground truth on the bus (optional): per frame, and the whole scenario at its start."""
+
+    def __init__(self, svc) -> None:
+        from pbdcell.bus.contract import TOPICS
+
+        self.truth = svc.publisher(TOPICS["sim_truth"])
+        self.scenario = svc.publisher(TOPICS["sim_scenario"], latched=True)
+
+    def frame(self, number: int, step: playback.Step) -> None:
+        from pbdcell.bus.contract import SIM_SCENARIO, SIM_TRUTH
+
+        if step.scenario_truth is not None:
+            self.scenario.send(SIM_SCENARIO.build(scenario=step.scenario, started_frame=number,
+                                                  truth=step.scenario_truth))
+        self.truth.send(SIM_TRUTH.build(frame=number, scenario=step.scenario, tip_mm=step.tip_mm,
+                                        phase=step.phase, seam=step.seam))
+
+
+def data_socket(bind: str, port: int, multicast: bool) -> socket.socket:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    if multicast:
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(bind))
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+    sock.bind((bind, port))
+    return sock
+
+
+def stream(args: argparse.Namespace, stop: threading.Event, truth: TruthOut | None) -> int:
+    version = parse_version(args.natnet_version)
+    identity = ServerIdentity(version=version, data_port=args.data_port, multicast=not args.unicast,
+                              multicast_address=args.multicast_group, frame_rate_hz=args.rate_hz)
+    frames = playback.Playback(args.scenario, rate_hz=args.rate_hz, seed=args.seed, loop=not args.once)
+    server = NatNetServer(identity, model_definitions=frames.model_definitions())
+    command = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    command.bind((args.bind, args.command_port))
+    data = data_socket(args.bind, args.data_port, multicast=not args.unicast) if not args.unicast else None
+    print(json.dumps({"msg": "streaming", "scenario": args.scenario, "natnet_version": "%d.%d" % version,
+                      "rate_hz": args.rate_hz, "command": f"{args.bind}:{args.command_port}",
+                      "mode": "unicast" if args.unicast else f"multicast {args.multicast_group}:{args.data_port}"}),
+          file=sys.stderr, flush=True)
+    if data is not None and version < (3, 0):
+        # NatNet 2.x servers announce themselves on the data channel when the stream starts.
+        data.sendto(server.server_info(), (args.multicast_group, args.data_port))
+    start = time.monotonic()
+    sent = 0
+    try:
+        while not stop.is_set() and (args.frames == 0 or sent < args.frames):
+            due = start + sent / args.rate_hz
+            timeout = max(0.0, due - time.monotonic())
+            ready, _, _ = select.select([command], [], [], timeout)
+            if ready:
+                with contextlib.suppress(ConnectionRefusedError):
+                    request, sender = command.recvfrom(65535)
+                    for reply in server.receive(request, sender, time.monotonic()):
+                        command.sendto(reply, sender)
+                continue
+            step = frames.next()
+            if step is None:
+                break
+            now = time.monotonic()
+            if step.frame is not None:
+                packet = natnet.encode(with_timestamps(step.frame, sent, args.rate_hz, now, identity), server.version)
+                if data is not None:
+                    data.sendto(packet, (args.multicast_group, args.data_port))
+                for client in server.unicast_clients(now):
+                    with contextlib.suppress(OSError):
+                        command.sendto(packet, client)
+            if truth is not None:
+                truth.frame(sent, step)
+            sent += 1
+    finally:
+        command.close()
+        if data is not None:
+            data.close()
+    return 0
+
+
+def with_timestamps(frame: dict, number: int, rate_hz: float, now: float, identity: ServerIdentity) -> dict:
+    clock = identity.clock_frequency_hz
+    transmit = int(now * clock)
+    return {**frame, "frame": number, "timestamp": number / rate_hz,
+            "camera_mid_exposure": transmit - int(SYSTEM_LATENCY_S * clock),
+            "camera_data_received": transmit - int(SOFTWARE_LATENCY_S * clock),
+            "transmit_timestamp": transmit}
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell sim", description=__doc__)
+    parser.add_argument("--scenario", default="demo", help=f"one of: {', '.join(playback.SCENARIOS)}")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--rate-hz", type=float, default=120.0, help="frame rate (V120:Trio: 120)")
+    parser.add_argument("--natnet-version", default="3.0", help="NatNet version to stream, 2.5 to 4.2")
+    parser.add_argument("--bind", default="127.0.0.1", help="the server's address")
+    parser.add_argument("--command-port", type=int, default=natnet.DEFAULT_COMMAND_PORT)
+    parser.add_argument("--data-port", type=int, default=natnet.DEFAULT_DATA_PORT)
+    parser.add_argument("--multicast-group", default=natnet.DEFAULT_MULTICAST_ADDRESS)
+    parser.add_argument("--unicast", action="store_true", help="stream to connected clients instead of multicast")
+    parser.add_argument("--once", action="store_true", help="play the scenario once, then stop")
+    parser.add_argument("--frames", type=int, default=0, help="stop after N frames (0: never)")
+    parser.add_argument("--truth-out", help="write the scenario's ground truth (JSON) to this file")
+    parser.add_argument("--publish-truth", action="store_true", help="join the bus and publish the ground truth")
+    args = parser.parse_args(argv)
+    if args.scenario not in playback.SCENARIOS:
+        print(f"pbdcell sim: unknown scenario {args.scenario!r}; one of {', '.join(playback.SCENARIOS)}",
+              file=sys.stderr)
+        return 2
+    try:
+        parse_version(args.natnet_version)
+    except natnet.NatNetError as error:
+        print(f"pbdcell sim: {error}", file=sys.stderr)
+        return 2
+    if args.truth_out:
+        Path(args.truth_out).write_text(json.dumps(playback.truth_document(args.scenario, args.rate_hz, args.seed),
+                                                   indent=1))
+    if not args.publish_truth:
+        stop = threading.Event()
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(signum, lambda *_: stop.set())
+        return stream(args, stop, None)
+    from pbdcell.bus.config import load_bus_config
+    from pbdcell.bus.service import running
+
+    with running("sim", load_bus_config()) as svc:
+        return stream(args, svc.stop, TruthOut(svc))

@@ -1,0 +1,114 @@
+"""The NatNet client and server state machines against each other, bytes only."""
+import pytest
+
+from pbdcell import natnet
+from pbdcell.natnet.client_protocol import BadPacket, Frame, ModelDefinitions, NatNetClient, ServerInfo
+from pbdcell.natnet.server_protocol import UNICAST_TIMEOUT_S, NatNetServer, ServerIdentity
+from tests.conftest import SHARED
+
+FIXTURES = SHARED / "fixtures" / "natnet" / "motive-2.1-natnet-3.0"
+CLIENT = ("127.0.0.1", 50000)
+MODELS = {"message": "MODELDEF", "descriptions": [{"type": "marker_set", "name": "pointer",
+                                               "markers": ["m0", "m1", "m2"]}]}
+
+
+def handshake(version=(3, 0), unicast=False):
+    server = NatNetServer(ServerIdentity(version=version, multicast=not unicast), model_definitions=MODELS)
+    client = NatNetClient(unicast=unicast)
+    events = []
+    for now in (0.0, 0.1):
+        for request in client.poll(now):
+            for reply in server.receive(request, CLIENT, now):
+                events += client.receive(reply)
+    return server, client, events
+
+
+@pytest.mark.parametrize("version", [(2, 9), (3, 0), (4, 1), (4, 2)])
+def test_client_learns_the_version_then_gets_the_models(version):
+    _, client, events = handshake(version)
+    assert isinstance(events[0], ServerInfo) and events[0].version == version
+    assert client.version == version and client.connected
+    assert isinstance(events[1], ModelDefinitions)
+    assert events[1].message["descriptions"][0]["name"] == "pointer"
+
+
+def test_connect_is_retried_until_the_server_answers():
+    client = NatNetClient()
+    assert len(client.poll(0.0)) == 1
+    assert client.poll(0.5) == []
+    assert natnet.decode(client.poll(1.0)[0], (3, 0))["message"] == "CONNECT"
+
+
+def test_unicast_clients_keep_the_stream_alive_and_expire_without_keepalives():
+    server, client, _ = handshake(unicast=True)
+    assert server.unicast_clients(0.2) == [CLIENT]
+    keepalives = [d for d in client.poll(5.0) if natnet.decode(d, (3, 0))["message"] == "KEEPALIVE"]
+    assert keepalives
+    server.receive(keepalives[0], CLIENT, 5.0)
+    assert server.unicast_clients(5.0 + UNICAST_TIMEOUT_S - 1) == [CLIENT]
+    assert server.unicast_clients(5.0 + UNICAST_TIMEOUT_S + 1) == []
+
+
+def test_frames_are_decoded_and_lost_frame_numbers_counted():
+    server, client, _ = handshake()
+    for number in (10, 11, 14, 15):
+        packet = natnet.encode({"message": "FRAMEOFDATA", "frame": number}, server.version)
+        (event,) = client.receive(packet)
+        assert isinstance(event, Frame) and event.message["frame"] == number
+    assert client.stats.frames == 4 and client.stats.gaps == 2
+
+
+def test_a_models_changed_flag_re_requests_the_definitions():
+    server, client, _ = handshake()
+    assert client.poll(1.0) == []
+    client.receive(natnet.encode({"message": "FRAMEOFDATA", "frame": 1, "params": 0x02}, server.version))
+    (request,) = client.poll(1.1)
+    assert natnet.decode(request, server.version)["message"] == "REQUEST_MODELDEF"
+
+
+def test_bad_packets_are_counted_not_raised():
+    _, client, _ = handshake()
+    events = client.receive(b"\x07\x00\xff\xff garbage") + client.receive(b"") + client.receive(b"\x01")
+    assert all(isinstance(e, BadPacket) for e in events) and len(events) == 3
+    assert client.stats.bad_packets == 3
+
+
+def test_frames_before_the_server_spoke_are_counted_as_undecodable():
+    client = NatNetClient()
+    (event,) = client.receive(natnet.encode({"message": "FRAMEOFDATA", "frame": 1}, (3, 0)))
+    assert isinstance(event, BadPacket) and event.reason == "no_version_yet"
+
+
+def test_real_motive_packets_drive_the_client():
+    client = NatNetClient()
+    (info,) = client.receive((FIXTURES / "serverinfo_packet_v3.bin").read_bytes())
+    assert info.version == (3, 0) and info.info["app_name"] == "Motive"
+    (frame,) = client.receive((FIXTURES / "mocapframe_packet_v3.bin").read_bytes())
+    body = frame.message["rigid_bodies"][0]
+    assert frame.message["frame"] == 162734 and body["id"] == 2
+    assert body["position"] == pytest.approx([0.1744466, 1.4471314, -0.7343040], abs=1e-6)
+
+
+def reply(server, request):
+    (packet,) = server.receive(natnet.encode(request, server.version), CLIENT, 0.0)
+    return natnet.decode(packet, server.version)
+
+
+def test_server_answers_requests_like_motive():
+    server = NatNetServer(ServerIdentity(version=(3, 0), frame_rate_hz=120.0))
+    assert reply(server, {"message": "REQUEST", "command": "FrameRate"})["value"] == pytest.approx(120.0)
+    assert reply(server, {"message": "REQUEST", "command": "TestRequest"})["message"] == "UNRECOGNIZED_REQUEST"
+    echo = reply(server, {"message": "ECHOREQUEST", "client_timestamp": 278554190})
+    assert echo["client_timestamp"] == 278554190
+    assert reply(server, {"message": "DISCOVERY"})["message"] == "SERVERINFO"
+    assert server.receive(b"\x02\x00\x09", CLIENT, 0.0) == [] and server.bad_packets == 1
+
+
+def test_bitstream_version_changes_only_from_natnet_4():
+    server = NatNetServer(ServerIdentity(version=(4, 2)))
+    assert reply(server, {"message": "REQUEST", "command": "Bitstream"})["value"] == "Bitstream,4.2"
+    assert reply(server, {"message": "REQUEST", "command": "Bitstream,4.0"})["value"] == 0
+    assert server.version == (4, 0)
+    old = NatNetServer(ServerIdentity(version=(3, 0)))
+    assert reply(old, {"message": "REQUEST", "command": "Bitstream,4.0"})["value"] == 1
+    assert old.version == (3, 0)
