@@ -1,0 +1,1 @@
+"""The calibrator service: the robot user frame in mocap coordinates, by the cuboid-edge method."""

@@ -18,6 +18,7 @@ from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
 from pbdcell.bus.contract import CAPTURE_STATUS, MOCAP_MODELS, TOPICS
 from pbdcell.bus.service import Service, running
 from pbdcell.errors import PbdError
+from pbdcell import natnet
 from pbdcell.mocap import mocap_frame_message
 from pbdcell.natnet import client_protocol as proto
 from pbdcell_capture import sockets
@@ -26,7 +27,8 @@ from pbdcell_capture import sockets
 @dataclass(frozen=True)
 class CaptureSettings:
     source: str = "natnet"  # natnet | replay | sim
-    server: str = "127.0.0.1"  # Motive's address
+    server: str = "127.0.0.1"  # Motive's address, or "discover": ask every server on the segment
+    discovery_address: str = "255.255.255.255"  # where NAT_DISCOVERY goes when server = "discover"
     command_port: int = 1510
     data_port: int = 1511
     multicast_group: str = "239.255.42.99"
@@ -99,12 +101,36 @@ class Publishing:
         ))
 
 
+def discover(svc: Service, settings: CaptureSettings, command) -> tuple[str, int] | None:
+    """NAT_DISCOVERY (NatNet >= 3.0): the address of the first server that answers with SERVERINFO."""
+    request = natnet.encode({"message": "DISCOVERY"}, (3, 0))
+    while not svc.stop.is_set():
+        command.sendto(request, (settings.discovery_address, settings.command_port))
+        deadline = time.monotonic() + 1.0
+        while (remaining := deadline - time.monotonic()) > 0 and not svc.stop.is_set():
+            ready, _, _ = select.select([command], [], [], remaining)
+            if not ready:
+                continue
+            try:
+                data, sender = command.recvfrom(sockets.MAX_DATAGRAM)
+            except (BlockingIOError, ConnectionRefusedError):
+                continue
+            if len(data) >= 4 and natnet.peek_message_id(data) == natnet.NAT_SERVERINFO:
+                svc.log.info("discovered", server=f"{sender[0]}:{sender[1]}")
+                return sender
+    return None
+
+
 def run_natnet(svc: Service, settings: CaptureSettings, client: proto.NatNetClient, out: Publishing) -> None:
     command = sockets.command_socket(settings.interface if settings.unicast else "0.0.0.0")
     listening = [command]
     if not settings.unicast:
         listening.append(sockets.multicast_socket(settings.multicast_group, settings.data_port, settings.interface))
     server = (settings.server, settings.command_port)
+    if settings.server == "discover":
+        server = discover(svc, settings, command)
+        if server is None:
+            return
     svc.log.info("connecting", server=f"{server[0]}:{server[1]}", unicast=settings.unicast)
     try:
         while not svc.stop.is_set():
@@ -165,7 +191,8 @@ SOURCES = {"natnet": run_natnet, "replay": run_replay, "sim": run_sim}
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="pbdcell capture", description=__doc__)
     parser.add_argument("--source", choices=sorted(SOURCES))
-    parser.add_argument("--server", help="Motive's address")
+    parser.add_argument("--server", help="Motive's address, or 'discover'")
+    parser.add_argument("--discovery-address", help="where discovery requests go (default: broadcast)")
     parser.add_argument("--command-port", type=int)
     parser.add_argument("--data-port", type=int)
     parser.add_argument("--multicast-group")

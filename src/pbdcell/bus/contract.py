@@ -125,6 +125,29 @@ TRACKER_STATUS = Schema(
     ),
 )
 
+USER_FRAME = Schema(
+    "pbdcell.calibration.frame", 1, "The user frame in force: p_mocap = origin + rotation @ p_user (mm).",
+    (
+        Field("calibration_id", "str", "the stored calibration it comes from"),
+        Field("origin", "vec3", "user-frame origin in mocap coordinates, mm"),
+        Field("rotation", "mat3", "row-major; columns are the user X, Y, Z axes in mocap coordinates"),
+        Field("frame", "dict", "the whole frame file: uncertainty, diagnostics (docs/calibration.md)"),
+        Field("since_ns", "int", "wall clock when it became current"),
+    ),
+)
+
+ACQUISITION = Schema(
+    "pbdcell.calibration.acquisition", 1, "Live feedback while an edge is being traced.",
+    (
+        Field("edge", "str", "x | y", nullable=True),
+        Field("purpose", "str", "calibrate | verify", nullable=True),
+        Field("active", "bool", "collecting now"),
+        Field("points", "dict", "{x, y, verify_x, verify_y}: points collected per buffer"),
+        Field("span_mm", "float", "distance between the extreme points of the active buffer"),
+        Field("last_tip_mm", "vec3", "latest tip", nullable=True),
+    ),
+)
+
 SIM_TRUTH = Schema(
     "pbdcell.sim.truth", 1, "Ground truth of the simulated Motive, per frame (simulation only).",
     (
@@ -171,6 +194,10 @@ TOPICS: dict[str, Topic] = {
     "tip_pose": Topic("pbd/{cell}/tracker/tip", TIP_POSE, "tracker", "mocap rate, frames that fit",
                       "The tip pose; frames where the pointer model does not fit are counted, not published."),
     "tracker_status": Topic("pbd/{cell}/tracker/status", TRACKER_STATUS, "tracker", "1 Hz", "Counters."),
+    "user_frame": Topic("pbd/{cell}/calibrator/frame", USER_FRAME, "calibrator", "at start and on change",
+                        "Latched: a query on the key returns the frame in force."),
+    "calibration_acquisition": Topic("pbd/{cell}/calibrator/acquisition", ACQUISITION, "calibrator", "2 Hz",
+                                     "Live acquisition feedback for the guided X/Y-line procedure."),
     "sim_truth": Topic("pbd/{cell}/sim/truth", SIM_TRUTH, "sim", "mocap rate", "Ground truth per frame."),
     "sim_scenario": Topic("pbd/{cell}/sim/scenario", SIM_SCENARIO, "sim", "at each scenario start",
                           "Ground truth of the scenario now playing."),

@@ -97,7 +97,7 @@ class Schema:
         return message
 
     def encode(self, message: dict) -> bytes:
-        return msgpack.packb(self.check(message), use_bin_type=True)
+        return msgpack.packb(self.check(message), use_bin_type=True, default=_plain)
 
     def decode(self, payload: bytes) -> dict:
         try:
@@ -105,6 +105,15 @@ class Schema:
         except (ValueError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError) as error:
             raise MessageError(f"{self.name}: not msgpack ({error})") from None
         return self.check(message)
+
+
+def _plain(value: Any) -> Any:
+    """msgpack's fallback for numpy values and tuples-in-disguise (results of library functions)."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, (set, frozenset)):
+        return sorted(value)
+    raise TypeError(f"cannot encode {type(value).__name__} in a message")
 
 
 def decode_any(payload: bytes) -> Any:

@@ -1,0 +1,177 @@
+"""calibrator: guided X-line / Y-line acquisition from the tip stream, fit, store, publish.
+
+Commands (pbd/<cell>/calibrator/cmd/...): start_edge {edge: x|y, purpose: calibrate|verify},
+stop_edge, compute {method?}, calibrate_traces {x_line, y_line} (traces given directly),
+verify {edge}, history, get {id}, make_current {id}, status. Every calibration is stored
+(SQLite) before it is acknowledged; the frame in force is published latched on
+`user_frame` at start and whenever it changes.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
+from pbdcell.bus.contract import ACQUISITION, TOPICS, USER_FRAME
+from pbdcell.bus.service import running
+from pbdcell.calibration import fit_user_frame
+from pbdcell.calibration.verify import verify_edge
+from pbdcell.errors import PbdError
+from pbdcell.storage.calibrations import Calibration, CalibrationStore
+
+BUFFERS = ("x", "y", "verify_x", "verify_y")
+
+
+@dataclass(frozen=True)
+class CalibratorSettings:
+    db_path: str = "var/calibrator.sqlite"
+    tip_radius_mm: float = 3.0  # the pointer's tip ball
+    cuboid_height_mm: float = 50.0  # the calibration block's height above the table
+    method: str = "optimal"
+    max_points: int = 120_000  # per buffer: 1000 s at 120 Hz
+
+
+class Acquisitions:
+    """Tip samples collected into one buffer at a time, while the operator traces an edge."""
+
+    def __init__(self, max_points: int) -> None:
+        self.max_points = max_points
+        self.buffers: dict[str, list[list[float]]] = {name: [] for name in BUFFERS}
+        self.active: str | None = None
+        self.last_tip: list[float] | None = None
+        self._lock = threading.Lock()
+
+    def start(self, edge: str, purpose: str) -> str:
+        if edge not in ("x", "y") or purpose not in ("calibrate", "verify"):
+            raise PbdError("start_edge needs edge x or y and purpose calibrate or verify")
+        name = edge if purpose == "calibrate" else f"verify_{edge}"
+        with self._lock:
+            self.buffers[name] = []
+            self.active = name
+        return name
+
+    def stop(self) -> dict:
+        with self._lock:
+            name, self.active = self.active, None
+            return {"buffer": name, "points": len(self.buffers[name]) if name else 0}
+
+    def add(self, tip: dict) -> None:
+        t = tip["mocap_timestamp_s"]
+        sample = [tip["receive_time_ns"] / 1e9 if t is None else t, *tip["tip_mm"]]
+        with self._lock:
+            self.last_tip = tip["tip_mm"]
+            if self.active and len(self.buffers[self.active]) < self.max_points:
+                self.buffers[self.active].append(sample)
+
+    def trace(self, name: str) -> np.ndarray:
+        with self._lock:
+            return np.array(self.buffers[name], dtype=float).reshape(-1, 4)
+
+    def feedback(self) -> dict:
+        with self._lock:
+            active = self.active
+            points = np.array(self.buffers[active], dtype=float)[:, 1:] if active and self.buffers[active] else None
+            span = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) if points is not None else 0.0
+            return ACQUISITION.build(
+                edge=active[-1] if active else None,
+                purpose=None if active is None else ("verify" if active.startswith("verify") else "calibrate"),
+                active=active is not None, points={k: len(v) for k, v in self.buffers.items()},
+                span_mm=span, last_tip_mm=self.last_tip)
+
+
+def frame_message(calibration: Calibration, since_ns: int) -> dict:
+    frame = calibration.frame
+    return USER_FRAME.build(calibration_id=calibration.id, origin=frame["origin"], rotation=frame["rotation"],
+                            frame=frame, since_ns=since_ns)
+
+
+class Calibrator:
+    def __init__(self, settings: CalibratorSettings, store: CalibrationStore, publish_frame) -> None:
+        self.settings, self.store, self.publish_frame = settings, store, publish_frame
+        self.acquisitions = Acquisitions(settings.max_points)
+
+    def fit(self, x_line: np.ndarray, y_line: np.ndarray, method: str):
+        return fit_user_frame(x_line[:, 1:], y_line[:, 1:], tip_radius=self.settings.tip_radius_mm,
+                              cuboid_height=self.settings.cuboid_height_mm, method=method)
+
+    def calibrate(self, x_line: np.ndarray, y_line: np.ndarray, operator: str | None, method: str | None) -> dict:
+        result = self.fit(x_line, y_line, method or self.settings.method)
+        calibration = self.store.add(result.to_json(), x_line, y_line, operator)
+        self.publish_frame(frame_message(calibration, time.time_ns()))
+        return {"id": calibration.id, "frame": calibration.frame}
+
+    # command handlers: (args, operator) -> result
+    def start_edge(self, args: dict, operator: str | None) -> dict:
+        return {"buffer": self.acquisitions.start(args.get("edge", ""), args.get("purpose", "calibrate"))}
+
+    def stop_edge(self, args: dict, operator: str | None) -> dict:
+        return self.acquisitions.stop()
+
+    def compute(self, args: dict, operator: str | None) -> dict:
+        return self.calibrate(self.acquisitions.trace("x"), self.acquisitions.trace("y"), operator, args.get("method"))
+
+    def calibrate_traces(self, args: dict, operator: str | None) -> dict:
+        try:
+            x_line, y_line = (np.array(args[k], dtype=float).reshape(-1, 4) for k in ("x_line", "y_line"))
+        except (KeyError, ValueError, TypeError):
+            raise PbdError("calibrate_traces needs x_line and y_line as lists of [t, x, y, z]") from None
+        return self.calibrate(x_line, y_line, operator, args.get("method"))
+
+    def verify(self, args: dict, operator: str | None) -> dict:
+        edge = args.get("edge", "x")
+        current = self.store.current()
+        if current is None:
+            raise PbdError("no current calibration to verify")
+        return verify_edge(self.acquisitions.trace(f"verify_{edge}")[:, 1:], current.frame, edge)
+
+    def history(self, args: dict, operator: str | None) -> list:
+        return self.store.history()
+
+    def get(self, args: dict, operator: str | None) -> dict:
+        calibration = self.store.get(str(args.get("id")))
+        return {**calibration.summary(), "frame": calibration.frame,
+                "x_line": calibration.x_line.tolist(), "y_line": calibration.y_line.tolist()}
+
+    def make_current(self, args: dict, operator: str | None) -> dict:
+        calibration = self.store.make_current(str(args.get("id")))
+        self.publish_frame(frame_message(calibration, time.time_ns()))
+        return calibration.summary()
+
+    def status(self, args: dict, operator: str | None) -> dict:
+        return {"current": self.store.current_id(), **self.acquisitions.feedback()}
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell calibrator", description=__doc__)
+    parser.add_argument("--db-path")
+    parser.add_argument("--tip-radius-mm", type=float)
+    parser.add_argument("--cuboid-height-mm", type=float)
+    args = vars(parser.parse_args(argv))
+    try:
+        settings = load_settings(CalibratorSettings, "calibrator", **args)
+        bus = load_bus_config()
+    except ConfigError as error:
+        print(f"pbdcell calibrator: {error}", file=sys.stderr)
+        return 1
+    store = CalibrationStore(settings.db_path)
+    with running("calibrator", bus) as svc:
+        frames = svc.publisher(TOPICS["user_frame"], latched=True)
+        feedback = svc.publisher(TOPICS["calibration_acquisition"], reliable=False)
+        calibrator = Calibrator(settings, store, frames.send)
+        current = store.current()
+        if current is not None:
+            frames.send(frame_message(current, time.time_ns()))
+            svc.log.info("current calibration", id=current.id)
+        for name in ("start_edge", "stop_edge", "compute", "calibrate_traces", "verify", "history", "get",
+                     "make_current", "status"):
+            svc.command(name, getattr(calibrator, name))
+        svc.subscribe(TOPICS["tip_pose"], calibrator.acquisitions.add)
+        svc.every(0.5, lambda: feedback.send(calibrator.acquisitions.feedback()))
+        svc.wait()
+    store.db.close()
+    return 0

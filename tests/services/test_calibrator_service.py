@@ -1,0 +1,88 @@
+"""The calibrator service on a real router: commands, durable storage, the latched frame."""
+import signal
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+from pbdcell.bus.contract import TOPICS, USER_FRAME, health_key
+from pbdcell.bus.service import request
+from pbdcell.calibration.montecarlo import SyntheticTest, synthetic_trial
+
+
+def traces(seed: int):
+    config = SyntheticTest(noise_mm=0.05, tip_radius_mm=3.0, cuboid_height_mm=50.0, rest_points=20)
+    trial = synthetic_trial(config, np.random.default_rng(seed))
+    stamp = lambda points: np.column_stack([np.arange(len(points)) / 120.0, points]).tolist()
+    return trial, stamp(trial.x_line), stamp(trial.y_line)
+
+
+def wait_alive(session, service: str, timeout_s: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if list(session.liveliness().get(health_key("test", service), timeout=1.0)):
+            return
+        time.sleep(0.1)
+    raise TimeoutError(f"{service} never came up")
+
+
+def latched_frame(session) -> dict | None:
+    for reply in session.get(TOPICS["user_frame"].key_for("test"), timeout=2.0):
+        if reply.ok is not None:
+            return USER_FRAME.decode(reply.ok.payload.to_bytes())
+    return None
+
+
+def start_calibrator(processes, db):
+    return processes.start("calibrator", "calibrator", "--db-path", str(db), "--tip-radius-mm", "3",
+                           "--cuboid-height-mm", "50")
+
+
+def test_calibrations_are_stored_published_and_survive_a_crash(processes, bus_session, tmp_path):
+    db = tmp_path / "calibrator.sqlite"
+    proc = start_calibrator(processes, db)
+    wait_alive(bus_session, "calibrator")
+    assert latched_frame(bus_session) is None
+
+    trial, x_line, y_line = traces(1)
+    reply = request(bus_session, "test", "calibrator", "calibrate_traces",
+                    {"x_line": x_line, "y_line": y_line}, operator="alice")
+    assert reply["ok"], reply["error"]
+    first_id = reply["result"]["id"]
+    frame = latched_frame(bus_session)
+    assert frame["calibration_id"] == first_id
+    assert np.linalg.norm(np.array(frame["origin"]) - trial.origin_mocap_mm) < 0.1
+    assert np.allclose(np.array(frame["rotation"]), trial.R_mocap_from_user, atol=1e-3)
+
+    _, x2, y2 = traces(2)
+    second_id = request(bus_session, "test", "calibrator", "calibrate_traces", {"x_line": x2, "y_line": y2})["result"]["id"]
+
+    proc.send_signal(signal.SIGKILL)  # a crash, not a clean stop
+    proc.wait(10)
+    start_calibrator(processes, db)
+    wait_alive(bus_session, "calibrator")
+    history = request(bus_session, "test", "calibrator", "history")["result"]
+    assert [h["id"] for h in history] == [second_id, first_id]
+    assert [h["current"] for h in history] == [True, False]
+    assert history[1]["operator"] == "alice"
+    assert latched_frame(bus_session)["calibration_id"] == second_id
+
+    assert request(bus_session, "test", "calibrator", "make_current", {"id": first_id})["ok"]
+    assert latched_frame(bus_session)["calibration_id"] == first_id
+    stored = request(bus_session, "test", "calibrator", "get", {"id": first_id})["result"]
+    assert len(stored["x_line"]) == len(x_line)
+
+
+@pytest.mark.parametrize("command, args, fragment", [
+    ("compute", {}, "point"),
+    ("calibrate_traces", {"x_line": "nonsense"}, "x_line and y_line"),
+    ("start_edge", {"edge": "z"}, "edge x or y"),
+    ("make_current", {"id": "cal-missing"}, "no calibration"),
+    ("verify", {"edge": "x"}, "no current calibration"),
+])
+def test_bad_commands_get_clear_errors(processes, bus_session, tmp_path, command, args, fragment):
+    start_calibrator(processes, tmp_path / "c.sqlite")
+    wait_alive(bus_session, "calibrator")
+    reply = request(bus_session, "test", "calibrator", command, args)
+    assert reply["ok"] is False and fragment in reply["error"], reply
