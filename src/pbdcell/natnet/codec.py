@@ -93,7 +93,14 @@ def encode(message: dict, version=(3, 0)) -> bytes:
     if name not in MESSAGE_IDS:
         raise NatNetError(f"unknown message {name!r}; expected one of {', '.join(MESSAGE_IDS)}")
     lay = layout(version)
-    payload = _encode_payload(name, message, lay)
+    try:
+        payload = _encode_payload(name, message, lay)
+    except NatNetError:
+        raise
+    except (struct.error, TypeError, ValueError, OverflowError, AttributeError, KeyError,
+            IndexError, RecursionError) as error:
+        # the field-by-field checks name the place; this catches what they do not foresee
+        raise NatNetError(f"cannot encode {name}: {error}") from None
     if len(payload) > MAX_PAYLOAD:
         raise NatNetError(f"{name} payload is {len(payload)} bytes; a NatNet packet holds at most {MAX_PAYLOAD}")
     packet = HEADER.pack(MESSAGE_IDS[name], len(payload)) + payload

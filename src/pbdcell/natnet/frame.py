@@ -350,7 +350,10 @@ def encode_frame(msg: dict, lay: Layout) -> bytes:
             out.append(I32.pack(declared.get(name, len(joined))))
         out.append(joined)
 
-    out.append(I32.pack(_value(msg, "frame", 0)))
+    try:
+        out.append(I32.pack(_value(msg, "frame", 0)))
+    except _ENCODE_ERRORS as error:
+        raise NatNetError(f"frame (the frame number): {error}") from None
 
     body: list[bytes] = []
     marker_sets = _items(msg, "marker_sets")
