@@ -1,0 +1,271 @@
+"""Plan records: the line format between the gateway and the resident PDL2 program.
+
+One record per line, ASCII decimal integers separated by single spaces, LF-terminated,
+so PDL2 can `READ` a line into INTEGER variables and verify the checksum with integer
+arithmetic only. Fixed point: lengths in micrometres, angles in millidegrees, speed in
+micrometres per second (the PDL2 unit m/s times 1e6). Spec: docs/plan-records.md.
+Shared by the gateway clients and the simulated controller, so both ends cannot drift.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pbdcell.errors import PbdError
+
+VERSION = 1
+CHECKSUM_MODULUS = 65521   # largest prime below 2**16: c*31 + f stays far below 2**31
+CHECKSUM_BASE = 31
+MAX_LINE_BYTES = 160
+
+HEADER, MOVE, FOOTER, STOP = 1, 2, 3, 9
+ERROR, READY, ACK, PROGRESS, DONE, HALTED = 4, 5, 6, 7, 8, 10
+
+MOVE_TYPE_CODES = {"joint": 1, "linear": 2, "circular": 3}
+MOVE_TYPE_NAMES = {code: name for name, code in MOVE_TYPE_CODES.items()}
+
+# Error codes in ERROR and HALTED records (controller -> gateway).
+ERROR_REASONS = {
+    1: "bad checksum",
+    2: "malformed record",
+    3: "record out of sequence",
+    4: "unsupported record version",
+    5: "target out of reach or joint limits",
+    6: "move count does not match the header",
+    7: "stopped by command",
+    8: "hold pressed",
+    9: "link lost",
+    10: "no plan header",
+}
+CODE_BAD_CHECKSUM, CODE_MALFORMED, CODE_SEQUENCE, CODE_VERSION, CODE_REACH = 1, 2, 3, 4, 5
+CODE_COUNT, CODE_STOPPED, CODE_HOLD, CODE_LINK_LOST, CODE_NO_HEADER = 6, 7, 8, 9, 10
+
+
+class RecordError(PbdError):
+    """A line that is not a valid plan record, or a plan that cannot be encoded."""
+
+
+def checksum(values) -> int:
+    """Polynomial checksum of integers, computable in PDL2 with MOD and 32-bit INTEGERs."""
+    total = 0
+    for value in values:
+        total = (total * CHECKSUM_BASE + value % CHECKSUM_MODULUS) % CHECKSUM_MODULUS
+    return total
+
+
+@dataclass(frozen=True)
+class Header:
+    """Seq 0: plan identity, move count and the user frame placement in the robot base."""
+
+    plan_tag: int
+    count: int
+    seam_count: int
+    user_frame_um_mdeg: tuple[int, int, int, int, int, int]
+    version: int = VERSION
+    kind = HEADER
+    seq = 0
+
+    def values(self) -> list[int]:
+        return [HEADER, 0, self.version, self.plan_tag, self.count, self.seam_count, *self.user_frame_um_mdeg]
+
+
+@dataclass(frozen=True)
+class Move:
+    """Seq 1..count: one motion, fixed point (um, mdeg, um/s)."""
+
+    seq: int
+    move_type: int
+    to_um: tuple[int, int, int]
+    orientation_mdeg: tuple[int, int, int]
+    via_um: tuple[int, int, int]
+    speed_um_s: int
+    blend_um: int
+    process: int
+    seam: int
+    kind = MOVE
+
+    def values(self) -> list[int]:
+        return [MOVE, self.seq, self.move_type, *self.to_um, *self.orientation_mdeg, *self.via_um,
+                self.speed_um_s, self.blend_um, self.process, self.seam]
+
+    @property
+    def type_name(self) -> str:
+        return MOVE_TYPE_NAMES[self.move_type]
+
+    @property
+    def to_mm(self) -> list[float]:
+        return [v / 1000.0 for v in self.to_um]
+
+    @property
+    def via_mm(self) -> list[float]:
+        return [v / 1000.0 for v in self.via_um]
+
+    @property
+    def orientation_zyz_deg(self) -> list[float]:
+        return [v / 1000.0 for v in self.orientation_mdeg]
+
+    @property
+    def speed_mm_s(self) -> float:
+        return self.speed_um_s / 1000.0
+
+    @property
+    def blend_mm(self) -> float:
+        return self.blend_um / 1000.0
+
+
+@dataclass(frozen=True)
+class Footer:
+    """Seq count+1: closes the plan; repeats count and tag so truncation is detected."""
+
+    seq: int
+    count: int
+    plan_tag: int
+    kind = FOOTER
+
+    def values(self) -> list[int]:
+        return [FOOTER, self.seq, self.count, self.plan_tag]
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Gateway -> controller: halt at once and discard what is queued."""
+
+    plan_tag: int
+    kind = STOP
+    seq = 0
+
+    def values(self) -> list[int]:
+        return [STOP, 0, self.plan_tag]
+
+
+@dataclass(frozen=True)
+class Ready:
+    """Controller -> gateway, after a header: the last move it executed of that plan."""
+
+    last_executed: int
+    plan_tag: int
+    kind = READY
+
+    def values(self) -> list[int]:
+        return [READY, self.last_executed, self.plan_tag]
+
+
+@dataclass(frozen=True)
+class Ack:
+    """Controller -> gateway: record `seq` verified and queued."""
+
+    seq: int
+    kind = ACK
+
+    def values(self) -> list[int]:
+        return [ACK, self.seq]
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Controller -> gateway: move `seq` executed."""
+
+    seq: int
+    kind = PROGRESS
+
+    def values(self) -> list[int]:
+        return [PROGRESS, self.seq]
+
+
+@dataclass(frozen=True)
+class Done:
+    """Controller -> gateway: all `count` moves executed."""
+
+    count: int
+    kind = DONE
+
+    def values(self) -> list[int]:
+        return [DONE, self.count]
+
+
+@dataclass(frozen=True)
+class Error:
+    """Controller -> gateway: record `seq` refused, with an ERROR_REASONS code."""
+
+    seq: int
+    code: int
+    kind = ERROR
+
+    def values(self) -> list[int]:
+        return [ERROR, self.seq, self.code]
+
+    @property
+    def reason(self) -> str:
+        return ERROR_REASONS.get(self.code, f"error code {self.code}")
+
+
+@dataclass(frozen=True)
+class Halted:
+    """Controller -> gateway: motion halted after `last_executed`, with a reason code."""
+
+    last_executed: int
+    code: int
+    kind = HALTED
+
+    def values(self) -> list[int]:
+        return [HALTED, self.last_executed, self.code]
+
+    @property
+    def reason(self) -> str:
+        return ERROR_REASONS.get(self.code, f"error code {self.code}")
+
+
+Record = Header | Move | Footer | Stop | Ready | Ack | Progress | Done | Error | Halted
+
+# Field count of each kind, checksum excluded.
+_FIELD_COUNTS = {HEADER: 12, MOVE: 16, FOOTER: 4, STOP: 3, READY: 3, ACK: 2, PROGRESS: 2, DONE: 2,
+                 ERROR: 3, HALTED: 3}
+
+
+def encode(record: Record) -> bytes:
+    """One record as its line, checksum appended, LF-terminated."""
+    values = record.values()
+    return (" ".join(str(int(v)) for v in values) + f" {checksum(values)}\n").encode("ascii")
+
+
+def decode(line: bytes | str) -> Record:
+    """Parse one line (with or without its LF) into a record; RecordError if invalid."""
+    text = line.decode("ascii", errors="replace") if isinstance(line, bytes) else line
+    text = text.strip()
+    if len(text) > MAX_LINE_BYTES:
+        raise RecordError(f"record longer than {MAX_LINE_BYTES} characters")
+    try:
+        numbers = [int(token) for token in text.split(" ")]
+    except ValueError:
+        raise RecordError(f"record {text[:40]!r} is not space-separated decimal integers") from None
+    if len(numbers) < 3:
+        raise RecordError(f"record {text[:40]!r} is too short")
+    kind, values, given = numbers[0], numbers[:-1], numbers[-1]
+    if kind not in _FIELD_COUNTS:
+        raise RecordError(f"unknown record kind {kind}")
+    if len(values) != _FIELD_COUNTS[kind]:
+        raise RecordError(f"record kind {kind} needs {_FIELD_COUNTS[kind]} fields before the checksum, "
+                          f"got {len(values)}")
+    if checksum(values) != given:
+        raise RecordError(f"checksum mismatch on record kind {kind} seq {values[1]}: "
+                          f"computed {checksum(values)}, line says {given}")
+    return _build(values)
+
+
+def _build(v: list[int]) -> Record:
+    kind = v[0]
+    if kind == HEADER:
+        if v[2] != VERSION:
+            raise RecordError(f"record version {v[2]} is not supported (this build speaks {VERSION})")
+        return Header(plan_tag=v[3], count=v[4], seam_count=v[5], user_frame_um_mdeg=tuple(v[6:12]), version=v[2])
+    if kind == MOVE:
+        if v[2] not in MOVE_TYPE_NAMES:
+            raise RecordError(f"move {v[1]} has unknown type code {v[2]}")
+        if v[14] not in (0, 1):
+            raise RecordError(f"move {v[1]} has process flag {v[14]}, expected 0 or 1")
+        return Move(seq=v[1], move_type=v[2], to_um=tuple(v[3:6]), orientation_mdeg=tuple(v[6:9]),
+                    via_um=tuple(v[9:12]), speed_um_s=v[12], blend_um=v[13], process=v[14], seam=v[15])
+    simple = {FOOTER: lambda: Footer(seq=v[1], count=v[2], plan_tag=v[3]), STOP: lambda: Stop(plan_tag=v[2]),
+              READY: lambda: Ready(last_executed=v[1], plan_tag=v[2]), ACK: lambda: Ack(seq=v[1]),
+              PROGRESS: lambda: Progress(seq=v[1]), DONE: lambda: Done(count=v[1]),
+              ERROR: lambda: Error(seq=v[1], code=v[2]), HALTED: lambda: Halted(last_executed=v[1], code=v[2])}
+    return simple[kind]()

@@ -1,0 +1,232 @@
+"""Refuse plans a robot must not run, saying which move and why.
+
+`check_plan(plan, limits)` returns every refusal it finds (empty = safe to send).
+Rules: malformed moves, non-finite numbers, speed limits, workspace box (user frame),
+NS-16 reach and joint limits (user frame placed in the base by configuration, tool
+offset from the flange), and jumps: torch-on travel that is not a seam (see
+`_jump_refusals`). Paths are checked along their length, not only at targets, so an
+arc that bulges out of the box is caught.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from pbdcell.errors import PbdError
+from pbdcell.robot import kinematics
+from pbdcell.robot.frames import invert, pose_from_pos
+from pbdcell.robot.motion import MotionError, move_elements
+
+MOVE_TYPES = ("joint", "linear", "circular")
+
+
+class SafetyError(PbdError):
+    """Limits that are not limits (a box with min above max, a non-positive speed)."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What the cell allows. Lengths mm (user frame), speeds mm/s, POS = (x,y,z,a,e,r)."""
+
+    workspace_min_mm: tuple[float, float, float] = (-400.0, -400.0, -5.0)
+    workspace_max_mm: tuple[float, float, float] = (400.0, 400.0, 400.0)
+    max_speed_mm_s: float = 250.0
+    max_process_speed_mm_s: float = 50.0
+    max_blend_mm: float = 20.0
+    # Longest torch-on move; a longer one is a jump between far points.
+    max_process_move_mm: float = 400.0
+    # The robot's position before the plan (user frame); the first move starts here.
+    home_mm: tuple[float, float, float] = (0.0, 0.0, 300.0)
+    user_frame_in_base: tuple = (1000.0, 0.0, 400.0, 0.0, 0.0, 0.0)
+    tool_in_flange: tuple = (0.0, 0.0, 200.0, 0.0, 0.0, 0.0)
+    joint_limits: kinematics.JointLimits = field(default_factory=kinematics.JointLimits)
+    # Spacing of the points checked along each move (mm).
+    check_spacing_mm: float = 5.0
+
+    def __post_init__(self) -> None:
+        if any(lo >= hi for lo, hi in zip(self.workspace_min_mm, self.workspace_max_mm)):
+            raise SafetyError(f"workspace box min {self.workspace_min_mm} must be below max {self.workspace_max_mm}")
+        for name in ("max_speed_mm_s", "max_process_speed_mm_s", "max_process_move_mm", "check_spacing_mm"):
+            if not getattr(self, name) > 0:
+                raise SafetyError(f"{name} must be positive, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """Move `move_index` (0-based; -1 = the plan as a whole) breaks `rule`, explained by `reason`."""
+
+    move_index: int
+    rule: str
+    reason: str
+
+    def __str__(self) -> str:
+        where = "plan" if self.move_index < 0 else f"move {self.move_index}"
+        return f"{where}: {self.rule}: {self.reason}"
+
+
+def _numbers(value, count: int) -> list[float] | None:
+    if not isinstance(value, (list, tuple)) or len(value) != count:
+        return None
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        return None
+    return [float(v) for v in value]
+
+
+def _shape_refusals(index: int, move) -> list[Refusal]:
+    """Malformed and non-finite fields; a move with any of these is not checked further."""
+    if not isinstance(move, dict):
+        return [Refusal(index, "malformed", f"a move must be an object, got {type(move).__name__}")]
+    out = []
+    if move.get("type") not in MOVE_TYPES:
+        out.append(Refusal(index, "malformed", f"type {move.get('type')!r} is not one of {', '.join(MOVE_TYPES)}"))
+    wanted = {"to": 3, "orientation_zyz": 3, "speed": None, "blend": None}
+    if move.get("type") == "circular":
+        wanted["via"] = 3
+    for key, count in wanted.items():
+        value = move.get(key)
+        numbers = _numbers([value], 1) if count is None else _numbers(value, count)
+        if numbers is None:
+            shape = "a number" if count is None else f"{count} numbers"
+            out.append(Refusal(index, "malformed", f"{key!r} must be {shape}, got {value!r}"))
+        elif not all(math.isfinite(v) for v in numbers):
+            out.append(Refusal(index, "non-finite", f"{key!r} contains a non-finite number: {value!r}"))
+    if not isinstance(move.get("process", False), bool):
+        out.append(Refusal(index, "malformed", f"'process' must be true or false, got {move.get('process')!r}"))
+    return out
+
+
+def _speed_refusals(index: int, move: dict, limits: Limits) -> list[Refusal]:
+    speed, blend = float(move["speed"]), float(move["blend"])
+    cap = limits.max_process_speed_mm_s if move.get("process") else limits.max_speed_mm_s
+    out = []
+    if not speed > 0:
+        out.append(Refusal(index, "speed", f"speed {speed:g} mm/s must be positive"))
+    elif speed > cap:
+        kind = "welding" if move.get("process") else "travel"
+        out.append(Refusal(index, "speed", f"speed {speed:g} mm/s exceeds the {kind} limit {cap:g} mm/s"))
+    if blend < 0 or blend > limits.max_blend_mm:
+        out.append(Refusal(index, "malformed", f"blend {blend:g} mm is outside [0, {limits.max_blend_mm:g}] mm"))
+    return out
+
+
+def _jump_refusals(index: int, move: dict, previous: dict | None, length_mm: float, limits: Limits) -> list[Refusal]:
+    """Torch-on travel must be a seam reached by a transfer.
+
+    Refused: a torch-on first move (it starts wherever the robot stands), a torch-on
+    move that changes seam without a torch-off transfer in between, a torch-on joint
+    move (its path is not a straight line), and a torch-on move longer than
+    `max_process_move_mm`.
+    """
+    if not move.get("process"):
+        return []
+    if previous is None:
+        return [Refusal(index, "jump", "the first move has the torch on: it would weld from wherever "
+                                       "the robot stands; start with a transfer move")]
+    if previous.get("process") and previous.get("seam") != move.get("seam"):
+        return [Refusal(index, "jump", f"torch stays on from seam {previous.get('seam')!r} to seam "
+                                       f"{move.get('seam')!r}: add a transfer move with the torch off")]
+    if move["type"] == "joint":
+        return [Refusal(index, "jump", "a joint move with the torch on does not follow a straight path")]
+    if length_mm > limits.max_process_move_mm:
+        return [Refusal(index, "jump", f"torch-on move of {length_mm:.1f} mm is longer than "
+                                       f"{limits.max_process_move_mm:g} mm: a jump between far points")]
+    return []
+
+
+def _path_samples(element, spacing_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    count = max(2, int(np.ceil(element.length / spacing_mm)) + 1)
+    fraction = np.linspace(0.0, 1.0, count)
+    return element.points_at(fraction * element.length), fraction
+
+
+def _workspace_refusal(index: int, points: np.ndarray, limits: Limits) -> Refusal | None:
+    low, high = np.asarray(limits.workspace_min_mm), np.asarray(limits.workspace_max_mm)
+    outside = np.any((points < low - 1e-9) | (points > high + 1e-9), axis=1)
+    if not outside.any():
+        return None
+    worst = points[outside][0]
+    return Refusal(index, "workspace", f"path reaches {np.round(worst, 3).tolist()} mm, outside the "
+                                       f"workspace box {list(limits.workspace_min_mm)}..{list(limits.workspace_max_mm)} mm")
+
+
+def _reach_refusal(index: int, points: np.ndarray, fractions: np.ndarray, start_zyz, end_zyz,
+                   limits: Limits) -> Refusal | None:
+    base_from_user = pose_from_pos(limits.user_frame_in_base)
+    flange_from_tool = invert(pose_from_pos(limits.tool_in_flange))
+    rotations = Rotation.from_euler("ZYZ", [start_zyz, end_zyz], degrees=True)
+    orientations = Slerp([0.0, 1.0], rotations)(fractions).as_matrix()
+    for point, rotation in zip(points, orientations):
+        user_from_tool = np.eye(4)
+        user_from_tool[:3, :3], user_from_tool[:3, 3] = rotation, point
+        flange = base_from_user @ user_from_tool @ flange_from_tool
+        if kinematics.solutions_within(flange, limits.joint_limits):
+            continue
+        wrist = kinematics.wrist_centre(flange)
+        shoulder = np.array([0.0, 0.0, kinematics.SHOULDER_HEIGHT_MM])
+        distance = float(np.linalg.norm(wrist - shoulder))
+        why = ("no joint solution within the NS-16 joint limits" if kinematics.inverse(flange)
+               else f"wrist centre {distance:.0f} mm from the shoulder, beyond the arm's reach")
+        return Refusal(index, "reach", f"at {np.round(point, 3).tolist()} mm (user frame): {why}")
+    return None
+
+
+def check_plan(plan: dict, limits: Limits = Limits()) -> list[Refusal]:
+    """Every refusal for `plan` under `limits`; an empty list means the plan may run."""
+    if not isinstance(plan, dict) or not isinstance(plan.get("moves"), list) or not plan["moves"]:
+        return [Refusal(-1, "malformed", "the plan has no list of moves")]
+    refusals = _schema_refusals(plan)
+    previous, position = None, np.asarray(limits.home_mm, dtype=float)
+    orientation = None
+    for index, move in enumerate(plan["moves"]):
+        shape = _shape_refusals(index, move)
+        if shape:
+            refusals += shape
+            previous, position, orientation = None, None, None   # later geometry is unknown
+            continue
+        refusals += _speed_refusals(index, move, limits)
+        end_zyz = [float(v) for v in move["orientation_zyz"]]
+        if position is None:
+            previous, position, orientation = move, np.asarray(move["to"], dtype=float), end_zyz
+            continue
+        try:
+            (element,) = move_elements(position, [move])
+        except MotionError as error:
+            refusals.append(Refusal(index, "malformed", str(error).split(": ", 1)[-1]))
+            previous, position, orientation = move, np.asarray(move["to"], dtype=float), end_zyz
+            continue
+        refusals += _jump_refusals(index, move, previous, element.length, limits)
+        points, fractions = _path_samples(element, limits.check_spacing_mm)
+        for refusal in (_workspace_refusal(index, points, limits),
+                        _reach_refusal(index, points, fractions, orientation or end_zyz, end_zyz, limits)):
+            if refusal is not None:
+                refusals.append(refusal)
+        previous, position, orientation = move, np.asarray(move["to"], dtype=float), end_zyz
+    return refusals
+
+
+def _schema_refusals(plan: dict) -> list[Refusal]:
+    """The planning package's validator, when present (it lands separately)."""
+    try:
+        from pbdcell.planning import validate_plan
+    except ImportError:
+        return []
+    try:
+        validate_plan(plan)
+    except PbdError as error:
+        return [Refusal(-1, "malformed", f"plan does not match the plan schema: {error}")]
+    return []
+
+
+def reach_refusal(index: int, start_mm, start_zyz, move: dict, limits: Limits = Limits()) -> Refusal | None:
+    """The NS-16 reach check of one move from `start_mm`/`start_zyz` (what the controller can check)."""
+    try:
+        (element,) = move_elements(start_mm, [move])
+    except MotionError as error:
+        return Refusal(index, "malformed", str(error).split(": ", 1)[-1])
+    points, fractions = _path_samples(element, limits.check_spacing_mm)
+    end_zyz = [float(v) for v in move["orientation_zyz"]]
+    return _reach_refusal(index, points, fractions, start_zyz if start_zyz is not None else end_zyz,
+                          end_zyz, limits)

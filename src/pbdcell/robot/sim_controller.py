@@ -1,0 +1,388 @@
+"""Simulated Comau controller: a real FTP server and a real TCP server on loopback.
+
+It behaves like the resident PDL2 programs of `pdl2/` (docs/pdl2.md): in FTP mode a
+plan file renamed to `*.pbd` in its root (the `UD:` equivalent) is checked as a whole
+and then executed, with the outcome written to `<name>.sts` as one record; in socket
+mode it speaks `stream_protocol` as the receiver. Every move is checked against the
+NS-16 model before it runs. Executed moves form the tool-centre path and the pen trace
+(where the torch was on), available through `trace()` and written by `write_trace`.
+
+Retentive state (plan tag, last executed move, position) lives in
+`<root>/.controller-state.json`, like saved PDL2 variables, so a restarted controller
+resumes the plan it was running.
+
+`pbdcell sim-robot [--ftp-port P] [--tcp-port Q] [--root DIR] [--trace-out FILE]`
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import os
+import queue
+import select
+import signal
+import socket
+import sys
+import tempfile
+import threading
+from pathlib import Path
+
+import numpy as np
+from pyftpdlib.authorizers import DummyAuthorizer
+from pyftpdlib.handlers import FTPHandler
+from pyftpdlib.ioloop import IOLoop
+from pyftpdlib.servers import FTPServer
+
+from pbdcell.errors import PbdError
+from pbdcell.robot import motion, records, safety
+from pbdcell.robot.plan_records import parse_plan_file
+from pbdcell.robot.records import RecordError
+from pbdcell.robot.stream_protocol import BadInput, MoveQueued, PlanOpened, StopRequested, StreamReceiver
+
+HOST = "127.0.0.1"
+PLAN_SUFFIX = ".pbd"
+STATUS_SUFFIX = ".sts"
+STOP_SUFFIX = ".stop"
+STATE_FILE = ".controller-state.json"
+FTP_USER, FTP_PASSWORD = "pbd", "pbd"
+
+log = logging.getLogger("pbdcell.sim_robot")
+
+
+class SimControllerError(PbdError):
+    """The simulated controller cannot start (port in use, root not writable)."""
+
+
+def move_dict(move: records.Move) -> dict:
+    """A decoded record as a plan move in mm (what motion and safety take)."""
+    out = {"type": move.type_name, "to": move.to_mm, "orientation_zyz": move.orientation_zyz_deg,
+           "speed": move.speed_mm_s, "blend": move.blend_mm, "process": bool(move.process), "seam": move.seam,
+           "seq": move.seq}
+    if move.type_name == "circular":
+        out["via"] = move.via_mm
+    return out
+
+
+class _PlanPickup(FTPHandler):
+    """FTP handler that hands a plan to the controller once it is renamed into place."""
+
+    controller: "SimController"
+
+    def ftp_RNTO(self, path):
+        result = super().ftp_RNTO(path)
+        if path.endswith(PLAN_SUFFIX) and os.path.isfile(path):
+            self.controller._plan_file_arrived(Path(path))
+        return result
+
+
+class SimController:
+    """An embeddable simulated controller. Ports 0 pick free ones; read `ftp_port`/`tcp_port`."""
+
+    def __init__(self, root: str | Path, ftp_port: int = 0, tcp_port: int = 0,
+                 limits: safety.Limits = safety.Limits(), time_scale: float = 0.0,
+                 min_move_s: float = 0.0, on_event=None):
+        self.root = Path(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.limits = limits
+        self.time_scale, self.min_move_s = float(time_scale), float(min_move_s)
+        self._listeners = [on_event] if on_event else []
+        self._requested_ports = (ftp_port, tcp_port)
+        self._stopping = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._trace_lock = threading.Lock()
+        self._runs: list[dict] = []          # {"start": [x,y,z], "moves": [move dicts]}
+        self._motion_lock = threading.Lock() # one plan moves the arm at a time
+        self._load_state()
+        self.ftp_port = self.tcp_port = 0
+
+    # ---- events and state -------------------------------------------------------------
+    def add_listener(self, callback) -> None:
+        self._listeners.append(callback)
+
+    def _emit(self, event: str, **fields) -> None:
+        message = {"event": event, **fields}
+        for listener in list(self._listeners):
+            try:
+                listener(message)
+            except Exception:   # a listener's bug must not stop the arm mid-plan
+                log.exception("event listener failed on %s", message)
+
+    def _load_state(self) -> None:
+        path = self.root / STATE_FILE
+        state = json.loads(path.read_text()) if path.exists() else {}
+        self.plan_tag = state.get("plan_tag")
+        self.last_executed = int(state.get("last_executed", 0))
+        self.position_mm = list(state.get("position_mm", self.limits.home_mm))
+        self.orientation_zyz = state.get("orientation_zyz")
+
+    def _save_state(self) -> None:
+        state = {"plan_tag": self.plan_tag, "last_executed": self.last_executed,
+                 "position_mm": self.position_mm, "orientation_zyz": self.orientation_zyz}
+        temporary = self.root / (STATE_FILE + ".tmp")
+        temporary.write_text(json.dumps(state))
+        os.replace(temporary, self.root / STATE_FILE)
+
+    # ---- life cycle -------------------------------------------------------------------
+    def start(self) -> "SimController":
+        ftp_port, tcp_port = self._requested_ports
+        try:
+            self._tcp = socket.create_server((HOST, tcp_port), reuse_port=False)
+        except OSError as error:
+            raise SimControllerError(f"cannot listen on TCP {HOST}:{tcp_port}: {error}") from None
+        self._tcp.settimeout(0.1)
+        self.tcp_port = self._tcp.getsockname()[1]
+        authorizer = DummyAuthorizer()
+        authorizer.add_user(FTP_USER, FTP_PASSWORD, str(self.root), perm="elradfmw")
+        handler = type("PlanPickup", (_PlanPickup,), {"controller": self, "authorizer": authorizer,
+                                                      "banner": "pbdcell simulated C5G"})
+        try:
+            self._ftp = FTPServer((HOST, ftp_port), handler, ioloop=IOLoop())   # own loop: several controllers per process
+        except OSError as error:
+            self._tcp.close()
+            raise SimControllerError(f"cannot listen on FTP {HOST}:{ftp_port}: {error}") from None
+        self.ftp_port = self._ftp.address[1]
+        for target in (self._serve_ftp, self._serve_tcp):
+            thread = threading.Thread(target=target, daemon=True, name=f"sim-robot-{target.__name__}")
+            thread.start()
+            self._threads.append(thread)
+        self._emit("started", ftp_port=self.ftp_port, tcp_port=self.tcp_port)
+        # Like the resident program after a restart: finish plan files that have no outcome yet.
+        for plan_path in sorted(self.root.glob("*" + PLAN_SUFFIX)):
+            if not plan_path.with_suffix(STATUS_SUFFIX).exists():
+                self._plan_file_arrived(plan_path)
+        return self
+
+    def stop(self) -> None:
+        """Close both servers and drop any connection (like a controller power-off)."""
+        self._stopping.set()
+        for thread in self._threads:
+            thread.join(timeout=5)
+        self._threads.clear()
+        self._emit("stopped")
+
+    def __enter__(self) -> "SimController":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # ---- motion -----------------------------------------------------------------------
+    def _execute(self, move: dict, new_run: bool) -> safety.Refusal | None:
+        """Run one move: reach check, then (scaled) real time, then record it on the trace."""
+        refusal = safety.reach_refusal(move["seq"] - 1, self.position_mm, self.orientation_zyz, move, self.limits)
+        if refusal is not None:
+            return refusal
+        with self._trace_lock:
+            if new_run or not self._runs:
+                self._runs.append({"start": list(self.position_mm), "moves": []})
+            self._runs[-1]["moves"].append(move)
+            path = motion.segments(self.position_mm, [move])
+        delay = max(self.min_move_s, motion.duration_s(path) * self.time_scale)
+        if delay > 0:
+            self._stopping.wait(delay)
+        self.position_mm, self.orientation_zyz = list(move["to"]), list(move["orientation_zyz"])
+        self.last_executed = move["seq"]
+        self._save_state()
+        return None
+
+    def trace(self, dt_s: float = 0.01) -> dict:
+        """Tool-centre path of everything executed (user frame, mm) and where the torch was on."""
+        with self._trace_lock:
+            runs = [{"start": run["start"], "moves": list(run["moves"])} for run in self._runs]
+        pieces, t0 = [], 0.0
+        for run in runs:
+            path = motion.segments(run["start"], run["moves"])
+            samples = motion.sample(path, dt_s, t0)
+            samples["seq"] = np.array([run["moves"][i]["seq"] for i in samples["move_index"]], dtype=int)
+            pieces.append(samples)
+            t0 += motion.duration_s(path)
+        if not pieces:
+            return {"t_s": np.zeros(0), "p_mm": np.zeros((0, 3)), "process": np.zeros(0, bool),
+                    "seq": np.zeros(0, int)}
+        return {key: np.concatenate([p[key] for p in pieces]) for key in ("t_s", "p_mm", "process", "seq")}
+
+    def pen_trace(self, dt_s: float = 0.01) -> np.ndarray:
+        trace = self.trace(dt_s)
+        return trace["p_mm"][trace["process"]]
+
+    def write_trace(self, path: str | Path, dt_s: float = 0.01) -> None:
+        """The trace as CSV (t_s,x_mm,y_mm,z_mm,process,seq) or JSON (by extension)."""
+        write_trace(self.trace(dt_s), path)
+
+    # ---- FTP mode ---------------------------------------------------------------------
+    def _serve_ftp(self) -> None:
+        try:
+            while not self._stopping.is_set():
+                self._ftp.ioloop.loop(timeout=0.05, blocking=False)
+        finally:
+            self._ftp.close_all()
+
+    def _plan_file_arrived(self, path: Path) -> None:
+        thread = threading.Thread(target=self._run_plan_file, args=(path,), daemon=True, name="sim-robot-file")
+        thread.start()
+        self._threads.append(thread)
+
+    def _write_status(self, plan_path: Path, record) -> None:
+        status = plan_path.with_suffix(STATUS_SUFFIX)
+        temporary = status.with_suffix(".tmp")
+        temporary.write_bytes(records.encode(record))
+        os.replace(temporary, status)
+
+    def _run_plan_file(self, path: Path) -> None:
+        try:
+            header, moves, _ = parse_plan_file(path.read_bytes())
+        except (OSError, RecordError) as error:
+            self._emit("error", mode="ftp", file=path.name, reason=str(error))
+            self._write_status(path, records.Error(seq=0, code=records.CODE_MALFORMED))
+            return
+        with self._motion_lock:
+            self._emit("program_loaded", mode="ftp", file=path.name, count=header.count)
+            if header.plan_tag != self.plan_tag:
+                self.plan_tag, self.last_executed = header.plan_tag, 0
+            first = True
+            for move in moves:
+                if move.seq <= self.last_executed:
+                    continue   # executed before a restart
+                if self._stopping.is_set():
+                    return
+                if path.with_suffix(STOP_SUFFIX).exists():
+                    self._write_status(path, records.Halted(last_executed=self.last_executed,
+                                                            code=records.CODE_STOPPED))
+                    self._emit("halted", mode="ftp", reason="stopped by command", last_executed=self.last_executed)
+                    return
+                self._emit("executing", mode="ftp", seq=move.seq, count=header.count)
+                refusal = self._execute(move_dict(move), new_run=first)
+                first = False
+                if refusal is not None:
+                    self._emit("error", mode="ftp", seq=move.seq, reason=str(refusal))
+                    self._write_status(path, records.Error(seq=move.seq, code=records.CODE_REACH))
+                    return
+                self._emit("executed", mode="ftp", seq=move.seq, count=header.count)
+            self._write_status(path, records.Done(count=header.count))
+            self._emit("done", mode="ftp", count=header.count)
+
+    # ---- socket mode ------------------------------------------------------------------
+    def _serve_tcp(self) -> None:
+        try:
+            while not self._stopping.is_set():
+                try:
+                    connection, peer = self._tcp.accept()
+                except socket.timeout:
+                    continue
+                with connection, self._motion_lock:
+                    self._emit("connected", peer=f"{peer[0]}:{peer[1]}")
+                    reason = self._serve_connection(connection)
+                    self._emit("disconnected", reason=reason)
+        finally:
+            self._tcp.close()
+
+    def _serve_connection(self, connection: socket.socket) -> str:
+        """One gateway connection: receive records, execute them in order, report back."""
+        receiver = StreamReceiver(self.plan_tag, self.last_executed)
+        pending: "queue.SimpleQueue[dict]" = queue.SimpleQueue()
+        new_run = True   # the first move after a (re)connection never blends with what came before
+        connection.setblocking(False)
+
+        def flush() -> bool:
+            data = receiver.data_to_send()
+            try:
+                if data:
+                    connection.sendall(data)
+                return True
+            except OSError:
+                return False
+
+        while not self._stopping.is_set():
+            idle = pending.empty()
+            readable, _, _ = select.select([connection], [], [], 0.05 if idle else 0.0)
+            if readable:
+                try:
+                    data = connection.recv(65536)
+                except OSError:
+                    data = b""
+                if not data:
+                    return "link lost"
+                for event in receiver.receive_data(data):
+                    if isinstance(event, PlanOpened):
+                        self.plan_tag, self.last_executed = event.header.plan_tag, event.resume_after
+                        self._save_state()
+                        self._emit("program_loaded", mode="socket", count=event.header.count,
+                                   resume_after=event.resume_after)
+                    elif isinstance(event, MoveQueued):
+                        pending.put(move_dict(event.move))
+                    elif isinstance(event, StopRequested):
+                        while not pending.empty():
+                            pending.get()
+                        receiver.halted(records.CODE_STOPPED)
+                        self._emit("halted", reason="stopped by command", last_executed=self.last_executed)
+                        new_run = True
+                    elif isinstance(event, BadInput):
+                        self._emit("error", seq=event.seq, reason=records.ERROR_REASONS[event.code])
+                if not flush():
+                    return "link lost"
+            if not pending.empty() and receiver.header is not None:
+                move = pending.get()
+                self._emit("executing", mode="socket", seq=move["seq"], count=receiver.header.count)
+                refusal = self._execute(move, new_run)
+                new_run = False
+                if refusal is not None:
+                    while not pending.empty():
+                        pending.get()
+                    receiver.refuse(move["seq"], records.CODE_REACH)
+                    self._emit("error", seq=move["seq"], reason=str(refusal))
+                else:
+                    receiver.executed(move["seq"])
+                    self._emit("executed", mode="socket", seq=move["seq"], count=receiver.header.count)
+                    if receiver.last_executed == receiver.header.count and receiver.closed:
+                        self._emit("done", mode="socket", count=receiver.header.count)
+                if not flush():
+                    return "link lost"
+        return "controller stopped"
+
+
+def write_trace(trace: dict, path: str | Path) -> None:
+    path = Path(path)
+    rows = zip(trace["t_s"], trace["p_mm"], trace["process"], trace["seq"])
+    if path.suffix.lower() == ".json":
+        path.write_text(json.dumps({"units": {"t": "s", "p": "mm (user frame)"},
+                                    "t_s": trace["t_s"].tolist(), "p_mm": trace["p_mm"].tolist(),
+                                    "process": trace["process"].tolist(), "seq": trace["seq"].tolist()}))
+        return
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["t_s", "x_mm", "y_mm", "z_mm", "process", "seq"])
+        for t, p, on, seq in rows:
+            writer.writerow([f"{t:.4f}", f"{p[0]:.4f}", f"{p[1]:.4f}", f"{p[2]:.4f}", int(on), int(seq)])
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell sim-robot", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ftp-port", type=int, default=2121)
+    parser.add_argument("--tcp-port", type=int, default=5151)
+    parser.add_argument("--root", default=None, help="the controller's UD: directory (default: a temporary one)")
+    parser.add_argument("--trace-out", default=None, help="write the trace here on exit (.csv or .json)")
+    parser.add_argument("--time-scale", type=float, default=1.0, help="1 = real time, 0 = as fast as possible")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s sim-robot %(message)s")
+    logging.getLogger("pyftpdlib").setLevel(logging.WARNING)
+    root = args.root or tempfile.mkdtemp(prefix="pbdcell-ud-")
+    controller = SimController(root, args.ftp_port, args.tcp_port, time_scale=args.time_scale,
+                               on_event=lambda message: log.info("%s", json.dumps(message)))
+    done = threading.Event()
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(signum, lambda *_: done.set())
+    try:
+        controller.start()
+    except SimControllerError as error:
+        print(f"pbdcell sim-robot: {error}", file=sys.stderr)
+        return 1
+    print(f"sim-robot: FTP {HOST}:{controller.ftp_port} (user {FTP_USER}), TCP {HOST}:{controller.tcp_port}, "
+          f"root {root}", flush=True)
+    done.wait()
+    controller.stop()
+    if args.trace_out:
+        controller.write_trace(args.trace_out)
+        print(f"sim-robot: trace written to {args.trace_out}", flush=True)
+    return 0

@@ -1,0 +1,110 @@
+"""TCP streaming of plan records to the controller, for the gateway.
+
+Drives `stream_protocol.StreamSender` over a socket: connects (and reconnects after a
+dropped link or a controller restart, resuming where the controller says it is),
+sends moves only while the interlock permits motion, and sends STOP as soon as it does
+not. Progress goes to `on_event` as dicts: connected, program_loaded, waiting,
+executing (k of n executed), done, error, halted, disconnected.
+"""
+from __future__ import annotations
+
+import select
+import socket
+import time
+
+from pbdcell.errors import PbdError
+from pbdcell.robot.interlock import Interlock
+from pbdcell.robot.stream_protocol import (Executed, Finished, ProtocolViolation, Refused, Resumed, Stopped,
+                                           StreamSender)
+
+
+class StreamError(PbdError):
+    """The controller could not be reached again, or the run ended without a final report."""
+
+
+class StreamClient:
+    def __init__(self, host: str, port: int, record_list: list, interlock: Interlock, on_event=None,
+                 window: int = 8, reconnect_delay_s: float = 0.2, give_up_after_s: float = 30.0):
+        self.host, self.port = host, port
+        self.sender = StreamSender(record_list, window)
+        self.interlock = interlock
+        self.on_event = on_event
+        self.reconnect_delay_s, self.give_up_after_s = reconnect_delay_s, give_up_after_s
+        self.connections = 0
+
+    def _emit(self, state: str, **fields) -> None:
+        if self.on_event is not None:
+            self.on_event({"state": state, "transport": "socket", **fields})
+
+    def _connect(self) -> socket.socket:
+        deadline = time.monotonic() + self.give_up_after_s
+        while True:
+            try:
+                connection = socket.create_connection((self.host, self.port), timeout=2.0)
+                connection.settimeout(5.0)
+                self.connections += 1
+                self._emit("connected", host=self.host, port=self.port, attempt=self.connections)
+                return connection
+            except OSError as error:
+                if time.monotonic() > deadline:
+                    raise StreamError(f"controller at {self.host}:{self.port} unreachable for "
+                                      f"{self.give_up_after_s:g} s: {error}") from None
+                time.sleep(self.reconnect_delay_s)
+
+    def _handle(self, event) -> None:
+        count = self.sender.count
+        if isinstance(event, Resumed):
+            self._emit("program_loaded", count=count, resume_after=event.last_executed)
+        elif isinstance(event, Executed):
+            self._emit("executing", executed=event.seq, count=count)
+        elif isinstance(event, Finished):
+            self._emit("done", count=count)
+        elif isinstance(event, Refused):
+            self._emit("error", seq=event.seq, reason=event.reason)
+        elif isinstance(event, Stopped):
+            self._emit("halted", last_executed=event.last_executed, reason=event.reason)
+        elif isinstance(event, ProtocolViolation):
+            self._emit("error", seq=self.sender.last_executed + 1, reason=event.reason)
+
+    def run(self) -> str:
+        """Stream until the controller reports done, an error, or a halt; returns that state."""
+        while self.sender.state not in StreamSender.TERMINAL:
+            connection = self._connect()
+            try:
+                self._session(connection)
+            finally:
+                connection.close()
+            if self.sender.state not in StreamSender.TERMINAL:
+                self.sender.connection_lost()
+                self._emit("disconnected", last_executed=self.sender.last_executed)
+                time.sleep(self.reconnect_delay_s)
+        return self.sender.state
+
+    def _session(self, connection: socket.socket) -> None:
+        """One connection; returns when the run ends or the link drops."""
+        stop_sent, waiting_said = False, False
+        outgoing = self.sender.connection_made()
+        while self.sender.state not in StreamSender.TERMINAL:
+            permitted = self.interlock.motion_permitted
+            if not permitted and not stop_sent and self.sender.state == "streaming":
+                if self.sender.in_flight or self.interlock.stop_requested:
+                    outgoing += self.sender.stop()
+                    stop_sent = True
+                elif not waiting_said:
+                    self._emit("waiting", reason=self.interlock.why_not())
+                    waiting_said = True
+            if not stop_sent:
+                outgoing += self.sender.data_to_send(permitted)
+            try:
+                if outgoing:
+                    connection.sendall(outgoing)
+                    outgoing = b""
+                readable, _, _ = select.select([connection], [], [], 0.05)
+                data = connection.recv(65536) if readable else None
+            except OSError:
+                return
+            if data == b"":
+                return
+            if data:
+                for event in self.sender.receive_data(data):
+                    self._handle(event)

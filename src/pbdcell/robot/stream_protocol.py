@@ -1,0 +1,303 @@
+"""Socket streaming of plan records, sans I/O: bytes in, events and bytes out.
+
+The gateway's `StreamSender` and the controller's `StreamReceiver` hold the protocol
+state; the socket owners (stream_client, sim_controller, the PDL2 program) only move
+bytes. The exchange (docs/plan-records.md):
+
+  gateway: HEADER                      controller: READY(last executed of this plan)
+  gateway: MOVE last+1 ... (window)    controller: ACK(seq) on queueing, PROGRESS(seq) when executed
+  gateway: FOOTER after the last move  controller: DONE(count) when all are executed
+  gateway: STOP at any time            controller: HALTED(last executed, reason)
+
+Flow control: at most `window` moves are sent but not yet executed. Resume: on every
+new connection the gateway sends the header again and the controller answers with the
+last move it executed of that plan (kept across restarts), so the gateway continues
+with the next one: no move repeated, none skipped.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pbdcell.errors import PbdError
+from pbdcell.robot import records
+from pbdcell.robot.records import (Ack, Done, Error, Footer, Halted, Header, Move, Progress, Ready,
+                                   RecordError, Stop)
+
+
+class StreamProtocolError(PbdError):
+    """A call the protocol state does not allow (sending before connecting, ...)."""
+
+
+class LineSplitter:
+    """Reassembles LF-terminated lines from arbitrary chunks of bytes."""
+
+    def __init__(self) -> None:
+        self._pending = b""
+
+    def feed(self, data: bytes) -> list[bytes]:
+        self._pending += data
+        *lines, self._pending = self._pending.split(b"\n")
+        if len(self._pending) > 4 * records.MAX_LINE_BYTES:
+            raise RecordError("line too long: the peer is not speaking plan records")
+        return [line for line in lines if line.strip()]
+
+
+# Events seen by the gateway.
+@dataclass(frozen=True)
+class Resumed:
+    last_executed: int
+
+
+@dataclass(frozen=True)
+class Accepted:
+    seq: int
+
+
+@dataclass(frozen=True)
+class Executed:
+    seq: int
+    count: int
+
+
+@dataclass(frozen=True)
+class Finished:
+    count: int
+
+
+@dataclass(frozen=True)
+class Refused:
+    seq: int
+    reason: str
+
+
+@dataclass(frozen=True)
+class Stopped:
+    last_executed: int
+    reason: str
+
+
+@dataclass(frozen=True)
+class ProtocolViolation:
+    reason: str
+
+
+class StreamSender:
+    """Gateway side. States: idle, awaiting_ready, streaming, done, failed, halted."""
+
+    TERMINAL = ("done", "failed", "halted")
+
+    def __init__(self, record_list: list, window: int = 8):
+        header, *moves, footer = record_list
+        if not isinstance(header, Header) or not isinstance(footer, Footer) or len(moves) != header.count:
+            raise StreamProtocolError("records must be a header, the moves, and a footer")
+        if window < 1:
+            raise StreamProtocolError(f"window must be at least 1, got {window}")
+        self.header, self.moves, self.footer, self.window = header, moves, footer, window
+        self.state = "idle"
+        self.last_executed = 0
+        self.last_acked = 0
+        self._next_seq = 1
+        self._splitter = LineSplitter()
+
+    @property
+    def count(self) -> int:
+        return self.header.count
+
+    @property
+    def in_flight(self) -> int:
+        """Moves sent on this connection and not yet executed."""
+        return max(0, min(self._next_seq - 1, self.count) - self.last_executed) if self.state == "streaming" else 0
+
+    def connection_made(self) -> bytes:
+        if self.state in self.TERMINAL:
+            raise StreamProtocolError(f"the run is over ({self.state}); start a new sender")
+        self.state, self._splitter = "awaiting_ready", LineSplitter()
+        return records.encode(self.header)
+
+    def connection_lost(self) -> None:
+        if self.state not in self.TERMINAL:
+            self.state = "idle"
+
+    def data_to_send(self, motion_permitted: bool = True) -> bytes:
+        """Records the window allows now; none unless streaming and motion is permitted."""
+        if self.state != "streaming" or not motion_permitted:
+            return b""
+        out = []
+        while self._next_seq <= self.count and self._next_seq - 1 - self.last_executed < self.window:
+            out.append(records.encode(self.moves[self._next_seq - 1]))
+            self._next_seq += 1
+        if self._next_seq == self.count + 1:
+            out.append(records.encode(self.footer))
+            self._next_seq += 1
+        return b"".join(out)
+
+    def stop(self) -> bytes:
+        return records.encode(Stop(plan_tag=self.header.plan_tag))
+
+    def receive_data(self, data: bytes) -> list:
+        events = []
+        try:
+            lines = self._splitter.feed(data)
+        except RecordError as error:
+            return self._fail(events, str(error))
+        for line in lines:
+            try:
+                record = records.decode(line)
+            except RecordError as error:
+                return self._fail(events, f"bad record from the controller: {error}")
+            events.append(self._handle(record))
+            if self.state == "failed":
+                break
+        return events
+
+    def _fail(self, events: list, reason: str) -> list:
+        self.state = "failed"
+        events.append(ProtocolViolation(reason))
+        return events
+
+    def _handle(self, record):
+        if isinstance(record, Ready):
+            if record.plan_tag != self.header.plan_tag or not 0 <= record.last_executed <= self.count:
+                self.state = "failed"
+                return ProtocolViolation(f"controller is ready for plan {record.plan_tag} at "
+                                         f"{record.last_executed}, not this plan {self.header.plan_tag}")
+            self.last_executed = self.last_acked = record.last_executed
+            self._next_seq, self.state = record.last_executed + 1, "streaming"
+            return Resumed(record.last_executed)
+        if isinstance(record, Ack):
+            self.last_acked = max(self.last_acked, record.seq)
+            return Accepted(record.seq)
+        if isinstance(record, Progress):
+            if record.seq != self.last_executed + 1:
+                self.state = "failed"
+                return ProtocolViolation(f"controller executed move {record.seq} after {self.last_executed}")
+            self.last_executed = record.seq
+            return Executed(record.seq, self.count)
+        if isinstance(record, Done):
+            self.state = "done" if record.count == self.count == self.last_executed else "failed"
+            return Finished(record.count) if self.state == "done" else ProtocolViolation(
+                f"controller reports {record.count} moves done, expected {self.count}")
+        if isinstance(record, Error):
+            self.state = "failed"
+            return Refused(record.seq, record.reason)
+        if isinstance(record, Halted):
+            self.last_executed, self.state = record.last_executed, "halted"
+            return Stopped(record.last_executed, record.reason)
+        self.state = "failed"
+        return ProtocolViolation(f"unexpected record kind {record.kind} from the controller")
+
+
+# Events seen by the controller.
+@dataclass(frozen=True)
+class PlanOpened:
+    header: Header
+    resume_after: int
+
+
+@dataclass(frozen=True)
+class MoveQueued:
+    move: Move
+
+
+@dataclass(frozen=True)
+class PlanClosed:
+    count: int
+
+
+@dataclass(frozen=True)
+class StopRequested:
+    pass
+
+
+@dataclass(frozen=True)
+class BadInput:
+    seq: int
+    code: int
+
+
+class StreamReceiver:
+    """Controller side of one connection. `plan_tag`/`last_executed` survive restarts (saved by the owner)."""
+
+    def __init__(self, plan_tag: int | None = None, last_executed: int = 0):
+        self.plan_tag, self.last_executed = plan_tag, last_executed
+        self.header: Header | None = None
+        self.last_queued = 0
+        self.closed = False
+        self._splitter = LineSplitter()
+        self._outgoing: list[bytes] = []
+
+    def data_to_send(self) -> bytes:
+        out, self._outgoing = b"".join(self._outgoing), []
+        return out
+
+    def _send(self, record) -> None:
+        self._outgoing.append(records.encode(record))
+
+    def receive_data(self, data: bytes) -> list:
+        try:
+            lines = self._splitter.feed(data)
+        except RecordError:
+            return [self._refuse(self.last_queued + 1, records.CODE_MALFORMED)]
+        events = []
+        for line in lines:
+            try:
+                record = records.decode(line)
+            except RecordError as error:
+                code = records.CODE_BAD_CHECKSUM if "checksum" in str(error) else (
+                    records.CODE_VERSION if "version" in str(error) else records.CODE_MALFORMED)
+                events.append(self._refuse(self.last_queued + 1, code))
+                break
+            event = self._handle(record)
+            if event is not None:
+                events.append(event)
+            if isinstance(event, BadInput):
+                break
+        return events
+
+    def _refuse(self, seq: int, code: int) -> BadInput:
+        self._send(Error(seq=seq, code=code))
+        return BadInput(seq, code)
+
+    def _handle(self, record):
+        if isinstance(record, Stop):
+            return StopRequested()
+        if isinstance(record, Header):
+            if record.plan_tag != self.plan_tag:
+                self.plan_tag, self.last_executed = record.plan_tag, 0
+            self.header, self.last_queued, self.closed = record, self.last_executed, False
+            self._send(Ready(last_executed=self.last_executed, plan_tag=record.plan_tag))
+            return PlanOpened(record, self.last_executed)
+        if self.header is None:
+            return self._refuse(getattr(record, "seq", 0), records.CODE_NO_HEADER)
+        if isinstance(record, Move):
+            if record.seq <= self.last_queued:
+                return None   # a resend of something already queued: harmless, ignored
+            if record.seq != self.last_queued + 1 or record.seq > self.header.count:
+                return self._refuse(record.seq, records.CODE_SEQUENCE)
+            self.last_queued = record.seq
+            self._send(Ack(seq=record.seq))
+            return MoveQueued(record)
+        if isinstance(record, Footer):
+            if record.count != self.header.count or self.last_queued != self.header.count:
+                return self._refuse(record.seq, records.CODE_COUNT)
+            self.closed = True
+            self._after_progress()
+            return PlanClosed(record.count)
+        return self._refuse(getattr(record, "seq", 0), records.CODE_MALFORMED)
+
+    def executed(self, seq: int) -> None:
+        """The owner finished move `seq`: report it (and DONE after the last one)."""
+        self.last_executed = seq
+        self._send(Progress(seq=seq))
+        self._after_progress()
+
+    def _after_progress(self) -> None:
+        if self.closed and self.header is not None and self.last_executed == self.header.count:
+            self._send(Done(count=self.header.count))
+
+    def halted(self, code: int) -> None:
+        self._send(Halted(last_executed=self.last_executed, code=code))
+
+    def refuse(self, seq: int, code: int) -> None:
+        """The owner cannot execute move `seq` (out of reach, ...)."""
+        self._send(Error(seq=seq, code=code))

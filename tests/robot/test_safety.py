@@ -1,0 +1,131 @@
+"""Every refusal rule of `safety.check_plan`, each with a plan that breaks it."""
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pbdcell.robot.safety import Limits, SafetyError, check_plan, reach_refusal
+from robot_plans import s_seam_plan, transfer, with_move
+
+LIMITS = Limits()
+
+
+def rules_at(plan, limits=LIMITS) -> set[tuple[int, str]]:
+    return {(r.move_index, r.rule) for r in check_plan(plan, limits)}
+
+
+def test_the_s_seam_plan_is_accepted():
+    assert check_plan(s_seam_plan(), LIMITS) == []
+    assert check_plan(s_seam_plan(blend=1.0), LIMITS) == []
+
+
+@pytest.mark.parametrize("change", [
+    {"type": "spline"}, {"to": [1.0, 2.0]}, {"to": "here"}, {"speed": None}, {"process": "yes"},
+    {"orientation_zyz": [0, 180]}, {"blend": -1.0}])
+def test_malformed_moves(change):
+    assert (3, "malformed") in rules_at(with_move(s_seam_plan(), 3, **change))
+
+
+def test_circular_move_without_via_or_with_collinear_points():
+    plan = s_seam_plan()
+    no_via = copy.deepcopy(plan)
+    del no_via["moves"][3]["via"]
+    assert (3, "malformed") in rules_at(no_via)
+    start, end = plan["moves"][2]["to"], plan["moves"][3]["to"]
+    midpoint = [(a + b) / 2 for a, b in zip(start, end)]
+    assert (3, "malformed") in rules_at(with_move(plan, 3, via=midpoint))
+
+
+def test_plan_without_moves():
+    assert rules_at({"moves": []}) == {(-1, "malformed")}
+    assert rules_at({}) == {(-1, "malformed")}
+
+
+@pytest.mark.parametrize("field, value", [("to", [0.0, float("nan"), 0.0]), ("speed", float("inf")),
+                                          ("orientation_zyz", [0.0, float("-inf"), 0.0]),
+                                          ("via", [float("nan"), 0.0, 0.0])])
+def test_non_finite_numbers(field, value):
+    assert (3, "non-finite") in rules_at(with_move(s_seam_plan(), 3, **{field: value}))
+
+
+def test_speed_limits():
+    assert (3, "speed") in rules_at(with_move(s_seam_plan(), 3, speed=LIMITS.max_process_speed_mm_s + 1))
+    assert (0, "speed") in rules_at(with_move(s_seam_plan(), 0, speed=LIMITS.max_speed_mm_s * 2))
+    assert (1, "speed") in rules_at(with_move(s_seam_plan(), 1, speed=0.0))
+    # A travel speed is fine for travel but not for welding.
+    assert rules_at(with_move(s_seam_plan(), 1, speed=LIMITS.max_speed_mm_s)) == set()
+
+
+def test_workspace_box_at_a_target():
+    plan = s_seam_plan()
+    plan["moves"].append(transfer([0.0, 0.0, LIMITS.workspace_max_mm[2] + 10]))
+    assert (len(plan["moves"]) - 1, "workspace") in rules_at(plan)
+
+
+def test_workspace_box_on_an_arc_whose_ends_and_via_are_inside():
+    # Circle about (0, -150), r 60, from 210 deg through 213 deg to 330 deg: it passes
+    # 270 deg (y = -210), below the box edge y = -185, while all three points stay above it.
+    def on_circle(deg):
+        return [60 * np.cos(np.radians(deg)), -150 + 60 * np.sin(np.radians(deg)), 0.0]
+    limits = dataclasses.replace(LIMITS, workspace_min_mm=(-400.0, -185.0, -5.0))
+    start, via, end = on_circle(210), on_circle(213), on_circle(330)
+    assert min(start[1], via[1], end[1]) > -185.0
+    plan = s_seam_plan()
+    plan["moves"] = [transfer([start[0], start[1], 50.0], kind="joint"), transfer(start),
+                     {"type": "circular", "via": via, "to": end, "orientation_zyz": [0.0, 180.0, 0.0],
+                      "speed": 20.0, "blend": 0.0, "process": True, "seam": "S1"},
+                     transfer([end[0], end[1], 50.0])]
+    plan["seams"][0].update(first_move=2, last_move=2, start=start, end=end, lines=0, arcs=1)
+    assert rules_at(plan, limits) == {(2, "workspace")}
+    assert rules_at(plan, LIMITS) == set()
+
+
+def test_out_of_reach_when_the_user_frame_is_far_from_the_base():
+    far = dataclasses.replace(LIMITS, user_frame_in_base=(1600.0, 0.0, 400.0, 0.0, 0.0, 0.0))
+    found = check_plan(s_seam_plan(), far)
+    assert {r.rule for r in found} == {"reach"}
+    assert "beyond the arm's reach" in found[0].reason
+
+
+def test_joint_limits_count_as_reach():
+    # Tool tilted so that axis 5 would have to pass its 120 deg limit.
+    found = reach_refusal(0, [0.0, 0.0, 300.0], [0.0, 180.0, 0.0],
+                          {"type": "linear", "to": [0.0, 0.0, 250.0], "orientation_zyz": [0.0, 0.0, 0.0]}, LIMITS)
+    assert found is not None and found.rule == "reach"
+    assert "joint limits" in found.reason
+
+
+def test_first_move_with_the_torch_on_is_a_jump():
+    plan = s_seam_plan()
+    plan["moves"] = plan["moves"][2:]
+    assert (0, "jump") in rules_at(plan)
+
+
+def test_seam_change_without_transfer_is_a_jump():
+    plan = s_seam_plan()
+    second = copy.deepcopy(plan["moves"][2])
+    second.update(seam="S2", to=[100.0, 250.0, 0.0])
+    plan["moves"].insert(6, second)
+    assert (6, "jump") in rules_at(plan)
+
+
+def test_long_torch_on_move_is_a_jump():
+    limits = dataclasses.replace(LIMITS, max_process_move_mm=50.0)
+    assert (2, "jump") in rules_at(s_seam_plan(), limits)   # the 80 mm line
+
+
+def test_torch_on_joint_move_is_a_jump():
+    assert (2, "jump") in rules_at(with_move(s_seam_plan(), 2, type="joint"))
+
+
+def test_each_refusal_names_the_move_and_reason():
+    refusal = check_plan(with_move(s_seam_plan(), 3, speed=500.0), LIMITS)[0]
+    assert str(refusal).startswith("move 3: speed: speed 500 mm/s exceeds the welding limit")
+
+
+def test_bad_limits_are_an_error():
+    with pytest.raises(SafetyError, match="below max"):
+        Limits(workspace_min_mm=(0, 0, 0), workspace_max_mm=(0, 1, 1))
+    with pytest.raises(SafetyError, match="positive"):
+        Limits(max_speed_mm_s=0)

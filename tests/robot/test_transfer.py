@@ -1,0 +1,246 @@
+"""Gateway transfer clients against the simulated controller, over real FTP and TCP on loopback."""
+import socket
+import threading
+
+import numpy as np
+import pytest
+
+from pbdcell.robot import ftp_client, records
+from pbdcell.robot.ftp_client import TransferError
+from pbdcell.robot.interlock import Interlock
+from pbdcell.robot.plan_records import encode_stream, plan_to_records
+from pbdcell.robot.sim_controller import FTP_PASSWORD, FTP_USER, SimController
+from pbdcell.robot.stream_client import StreamClient
+from robot_plans import DOWN, s_seam_path, s_seam_plan, transfer
+
+
+def many_moves_plan(count: int = 40) -> dict:
+    """A zigzag of `count` travel moves: long enough to cut the link in the middle."""
+    plan = s_seam_plan()
+    moves = [transfer([-100.0 + 5.0 * i, 50.0 * (i % 2), 100.0]) for i in range(count)]
+    moves[0]["type"] = "joint"
+    plan["moves"], plan["seams"] = moves, []
+    return plan
+
+
+def armed() -> Interlock:
+    interlock = Interlock()
+    interlock.declare_cell_clear()
+    interlock.arm()
+    return interlock
+
+
+class Executions:
+    """Collects the controller's 'executed' events (across controller instances)."""
+
+    def __init__(self):
+        self.seqs: list[int] = []
+        self.reached = {}
+        self.lock = threading.Lock()
+
+    def __call__(self, message):
+        if message["event"] == "executed":
+            with self.lock:
+                self.seqs.append(message["seq"])
+                for seq, flag in list(self.reached.items()):
+                    if message["seq"] >= seq:
+                        flag.set()
+
+    def when(self, seq: int) -> threading.Event:
+        flag = threading.Event()
+        self.reached[seq] = flag
+        return flag
+
+
+class DroppingProxy:
+    """A TCP forwarder between gateway and controller whose links the test can cut."""
+
+    def __init__(self, target_port: int):
+        self.target_port = target_port
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.port = self.server.getsockname()[1]
+        self.links: list[socket.socket] = []
+        self.running = True
+        threading.Thread(target=self._accept, daemon=True).start()
+
+    def _accept(self):
+        while self.running:
+            try:
+                client, _ = self.server.accept()
+            except OSError:
+                return
+            upstream = socket.create_connection(("127.0.0.1", self.target_port))
+            self.links += [client, upstream]
+            for a, b in ((client, upstream), (upstream, client)):
+                threading.Thread(target=self._pump, args=(a, b), daemon=True).start()
+
+    @staticmethod
+    def _pump(source, sink):
+        try:
+            while data := source.recv(65536):
+                sink.sendall(data)
+        except OSError:
+            pass
+        for s in (source, sink):
+            try:
+                s.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+
+    def drop(self):
+        for link in self.links:
+            try:
+                link.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+        self.links.clear()
+
+    def close(self):
+        self.running = False
+        self.drop()
+        self.server.close()
+
+
+def test_socket_stream_of_the_s_seam(tmp_path):
+    states = []
+    plan = s_seam_plan()
+    with SimController(tmp_path) as sim:
+        client = StreamClient("127.0.0.1", sim.tcp_port, plan_to_records(plan), armed(), on_event=states.append)
+        assert client.run() == "done"
+        pen = sim.pen_trace()
+    assert [s["state"] for s in states][:2] == ["connected", "program_loaded"]
+    assert [s["executed"] for s in states if s["state"] == "executing"] == list(range(1, len(plan["moves"]) + 1))
+    assert states[-1] == {"state": "done", "transport": "socket", "count": len(plan["moves"])}
+    assert s_seam_path().distance_to(pen).max() < 0.01
+
+
+def test_socket_stream_survives_a_dropped_link_and_a_controller_restart(tmp_path):
+    plan = many_moves_plan(40)
+    executions = Executions()
+    states = []
+    sim = SimController(tmp_path, min_move_s=0.01, on_event=executions).start()
+    tcp_port = sim.tcp_port
+    proxy = DroppingProxy(tcp_port)
+    client = StreamClient("127.0.0.1", proxy.port, plan_to_records(plan), armed(), on_event=states.append,
+                          window=4, reconnect_delay_s=0.05)
+    runner = threading.Thread(target=lambda: states.append({"state": "final", "result": client.run()}))
+    try:
+        drop_at, restart_at = executions.when(10), executions.when(25)
+        runner.start()
+        assert drop_at.wait(20)
+        proxy.drop()                                   # the network cable is pulled
+        assert restart_at.wait(20)
+        sim.stop()                                     # the controller is switched off ...
+        proxy.drop()
+        sim = SimController(tmp_path, tcp_port=tcp_port, min_move_s=0.01, on_event=executions).start()
+        runner.join(30)                                # ... and on again, on the same port and UD: root
+        assert not runner.is_alive()
+    finally:
+        proxy.close()
+        sim.stop()
+    assert states[-1] == {"state": "final", "result": "done"}
+    assert executions.seqs == list(range(1, 41))      # every move once, in order
+    assert client.connections >= 3
+    resumed = [s["resume_after"] for s in states if s["state"] == "program_loaded"]
+    assert resumed[0] == 0 and all(r > 0 for r in resumed[1:]) and len(resumed) >= 3
+
+
+def test_socket_stream_waits_for_the_interlock_and_halts_on_stop(tmp_path):
+    plan = many_moves_plan(30)
+    executions = Executions()
+    interlock = Interlock()
+    states = []
+    with SimController(tmp_path, min_move_s=0.01, on_event=executions) as sim:
+        client = StreamClient("127.0.0.1", sim.tcp_port, plan_to_records(plan), interlock, on_event=states.append)
+        runner = threading.Thread(target=lambda: states.append({"state": "final", "result": client.run()}))
+        reached = executions.when(5)
+        runner.start()
+        waiting = threading.Event()
+        while not any(s["state"] == "waiting" for s in list(states)):
+            waiting.wait(0.02)
+        assert executions.seqs == []                  # nothing moves before clear + armed
+        interlock.declare_cell_clear()
+        interlock.arm()
+        assert reached.wait(20)
+        interlock.request_stop()
+        runner.join(20)
+    assert states[-1] == {"state": "final", "result": "halted"}
+    halted = [s for s in states if s["state"] == "halted"][0]
+    assert halted["reason"] == "stopped by command"
+    assert 5 <= len(executions.seqs) < 30 and executions.seqs == list(range(1, len(executions.seqs) + 1))
+
+
+def test_controller_refuses_a_move_out_of_reach(tmp_path):
+    plan = many_moves_plan(5)
+    plan["moves"][3]["to"] = [2500.0, 0.0, 100.0]     # not checked by the gateway here, on purpose
+    states = []
+    with SimController(tmp_path) as sim:
+        client = StreamClient("127.0.0.1", sim.tcp_port, plan_to_records(plan), armed(), on_event=states.append)
+        assert client.run() == "failed"
+    error = [s for s in states if s["state"] == "error"][0]
+    assert error["seq"] == 4 and error["reason"] == "target out of reach or joint limits"
+
+
+def test_ftp_run_of_the_s_seam(tmp_path):
+    states = []
+    plan = s_seam_plan()
+    with SimController(tmp_path) as sim:
+        outcome = ftp_client.run_plan_ftp(encode_stream(plan_to_records(plan)), "s_seam", "127.0.0.1", sim.ftp_port,
+                                          FTP_USER, FTP_PASSWORD, armed(), on_event=states.append, timeout_s=30)
+        pen = sim.pen_trace()
+    assert outcome == records.Done(count=len(plan["moves"]))
+    assert [s["state"] for s in states] == ["connected", "program_loaded", "done"]
+    assert not (tmp_path / "s_seam.part").exists()
+    assert s_seam_path().distance_to(pen).max() < 0.01
+
+
+def test_ftp_run_survives_a_controller_restart(tmp_path):
+    plan = many_moves_plan(30)
+    executions = Executions()
+    sim = SimController(tmp_path, min_move_s=0.01, on_event=executions).start()
+    ftp_port = sim.ftp_port
+    outcome = {}
+    try:
+        reached = executions.when(10)
+        ftp_client.upload_plan(encode_stream(plan_to_records(plan)), "zigzag", "127.0.0.1", ftp_port,
+                               FTP_USER, FTP_PASSWORD, armed())
+        waiter = threading.Thread(target=lambda: outcome.update(result=ftp_client.wait_for_outcome(
+            "zigzag", "127.0.0.1", ftp_port, FTP_USER, FTP_PASSWORD, armed(), timeout_s=30)))
+        waiter.start()
+        assert reached.wait(20)
+        sim.stop()
+        sim = SimController(tmp_path, ftp_port=ftp_port, min_move_s=0.01, on_event=executions).start()
+        waiter.join(30)
+    finally:
+        sim.stop()
+    assert outcome["result"] == records.Done(count=30)
+    assert executions.seqs == list(range(1, 31))
+
+
+def test_ftp_refuses_to_start_without_the_interlock(tmp_path):
+    with SimController(tmp_path) as sim:
+        with pytest.raises(TransferError, match="cell not declared clear"):
+            ftp_client.upload_plan(b"", "x", "127.0.0.1", sim.ftp_port, FTP_USER, FTP_PASSWORD, Interlock())
+
+
+def test_ftp_corrupt_file_is_refused_before_any_motion(tmp_path):
+    executions = Executions()
+    data = bytearray(encode_stream(plan_to_records(s_seam_plan())))
+    data[40] = ord("9") if data[40] != ord("9") else ord("8")
+    with SimController(tmp_path, on_event=executions) as sim:
+        outcome = ftp_client.run_plan_ftp(bytes(data), "bad", "127.0.0.1", sim.ftp_port, FTP_USER, FTP_PASSWORD,
+                                          armed(), timeout_s=30)
+    assert isinstance(outcome, records.Error) and executions.seqs == []
+
+
+def test_trace_files(tmp_path):
+    with SimController(tmp_path / "ud") as sim:
+        StreamClient("127.0.0.1", sim.tcp_port, plan_to_records(s_seam_plan()), armed()).run()
+        sim.write_trace(tmp_path / "trace.csv")
+        sim.write_trace(tmp_path / "trace.json")
+    rows = (tmp_path / "trace.csv").read_text().splitlines()
+    assert rows[0] == "t_s,x_mm,y_mm,z_mm,process,seq"
+    values = np.array([[float(v) for v in row.split(",")] for row in rows[1:]])
+    on = values[:, 4] == 1
+    assert s_seam_path().distance_to(values[on, 1:4]).max() < 0.01
+    assert np.all(np.diff(values[:, 0]) >= 0)
