@@ -59,6 +59,7 @@ class ClientStats:
     bad_packets: int = 0
     bad_packet_reasons: Counter = field(default_factory=Counter)
     gaps: int = 0  # frame numbers never received
+    before_version: int = 0  # multicast frames that arrived before SERVERINFO told how to read them
 
 
 class NatNetClient:
@@ -106,7 +107,8 @@ class NatNetClient:
             if message_id == natnet.NAT_SERVERINFO:
                 return [self._on_server_info(data)]
             if self.version is None:
-                return [self._bad("no_version_yet", data)]
+                self.stats.before_version += 1
+                return []
             message = natnet.decode(data, self.version)
         except natnet.NatNetError as error:
             return [self._bad("malformed", data, str(error))]

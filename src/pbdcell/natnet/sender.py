@@ -91,7 +91,11 @@ def _address(text) -> list[int]:
 def encode_serverinfo(msg: dict, lay: Layout) -> bytes:
     out = _encode_sender(msg, lay)
     keys = ("clock_frequency_hz", "data_port", "multicast", "multicast_address")
-    if lay.server_extension or any(msg.get(k) is not None for k in keys):
+    # Written when any field is given, or for 3.0+ unless the dict says null for all of
+    # them (as decode does for a 264-byte SERVERINFO), so every packet re-encodes exactly.
+    given = any(msg.get(k) is not None for k in keys)
+    all_null = all(k in msg and msg[k] is None for k in keys)
+    if given or (lay.server_extension and not all_null):
         multicast = msg.get("multicast_byte") or int(bool(msg.get("multicast")))
         clock = msg.get("clock_frequency_hz") or 0
         port = msg.get("data_port")
@@ -129,7 +133,9 @@ def encode_hello(msg: dict, lay: Layout) -> bytes:
     if msg.get("subscribed_data_only") is not None or msg.get("bitstream_version") is not None:
         subscribed = msg.get("subscribed_data_only_byte") or int(bool(msg.get("subscribed_data_only")))
         out += CONNECTION_OPTIONS.pack(subscribed, *_version4(msg, "bitstream_version", (0, 0, 0, 0)))
-    elif msg.get("trailing"):
-        raise NatNetError("trailing bytes need the connection options (subscribed_data_only, "
-                          "bitstream_version) before them")
-    return out + hex_bytes(msg.get("trailing"), "trailing")
+    trailing = hex_bytes(msg.get("trailing"), "trailing")
+    if len(out) == SENDER.size and len(trailing) >= CONNECTION_OPTIONS.size:
+        # 5 bytes or more after the sSender would read back as connection options
+        raise NatNetError("trailing bytes of 5 or more need the connection options "
+                          "(subscribed_data_only, bitstream_version) before them")
+    return out + trailing
