@@ -31,7 +31,7 @@ BUFFERS = ("x", "y", "verify_x", "verify_y")
 class CalibratorSettings:
     db_path: str = "var/calibrator.sqlite"
     tip_radius_mm: float = 3.0  # the pointer's tip ball
-    cuboid_height_mm: float = 50.0  # the calibration block's height above the table
+    cuboid_height_mm: float = 80.0  # the calibration block (the simulated cell's is 80 mm)
     method: str = "optimal"
     max_points: int = 120_000  # per buffer: 1000 s at 120 Hz
 

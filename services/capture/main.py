@@ -96,6 +96,7 @@ class Publishing:
             natnet_version=list(self.client.version) if self.client.version else None,
             packets=stats.packets, frames=self.seq, bad_packets=stats.bad_packets,
             bad_packet_reasons=dict(stats.bad_packet_reasons), gaps=stats.gaps,
+            skipped_before_handshake=stats.before_version,
             frame_rate_hz=float(len(self._window)),
             latency_ms_p50=statistics.median(w[1] for w in self._window) if self._window else None,
         ))

@@ -73,10 +73,10 @@ def test_bad_packets_are_counted_not_raised():
     assert client.stats.bad_packets == 3
 
 
-def test_frames_before_the_server_spoke_are_counted_as_undecodable():
+def test_frames_before_the_server_spoke_are_skipped_and_counted_not_bad():
     client = NatNetClient()
-    (event,) = client.receive(natnet.encode({"message": "FRAMEOFDATA", "frame": 1}, (3, 0)))
-    assert isinstance(event, BadPacket) and event.reason == "no_version_yet"
+    assert client.receive(natnet.encode({"message": "FRAMEOFDATA", "frame": 1}, (3, 0))) == []
+    assert client.stats.before_version == 1 and client.stats.bad_packets == 0
 
 
 def test_real_motive_packets_drive_the_client():

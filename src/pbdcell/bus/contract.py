@@ -86,6 +86,7 @@ CAPTURE_STATUS = Schema(
         Field("bad_packets", "int", "datagrams counted and skipped"),
         Field("bad_packet_reasons", "dict", "{reason: count}"),
         Field("gaps", "int", "Motive frame numbers never received"),
+        Field("skipped_before_handshake", "int", "multicast frames that came before SERVERINFO gave the version"),
         Field("frame_rate_hz", "float", "measured over the last second"),
         Field("latency_ms_p50", "float", "receive-to-publish plus Motive latency, median of the last second", nullable=True),
     ),
