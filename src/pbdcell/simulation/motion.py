@@ -1,0 +1,100 @@
+"""Tip motions of the virtual operator, as functions of local time in a segment.
+
+A `Segment` is one phase of a demonstration (air, rest, x_line, y_line, seam,
+transfer): a duration, the tip-ball centre as a function of time (user frame, mm), and
+the attitude of the pointer at its start and end (slerped in between).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+PHASES = ("air", "rest", "x_line", "y_line", "seam", "transfer")
+
+TipFunction = Callable[[np.ndarray], np.ndarray]  # local times (n,) s -> (n, 3) mm
+
+
+@dataclass(frozen=True)
+class Segment:
+    phase: str
+    duration_s: float
+    tip_user_mm: TipFunction
+    attitude_start: Rotation  # R_user_from_pointer
+    attitude_end: Rotation
+    seam_id: str | None = None
+    drift: bool = True  # False: nobody holds the pointer (support, table)
+
+    def __post_init__(self) -> None:
+        if self.phase not in PHASES:
+            raise ValueError(f"unknown phase {self.phase!r}")
+
+
+def resting(point_mm) -> TipFunction:
+    point = np.asarray(point_mm, dtype=float)
+    return lambda t: np.broadcast_to(point, (len(t), 3)).copy()
+
+
+def _bump(tau: np.ndarray) -> np.ndarray:
+    """0 at both ends with zero slope, 1 in the middle."""
+    return 16.0 * tau**2 * (1.0 - tau) ** 2
+
+
+def _minimum_jerk(tau: np.ndarray) -> np.ndarray:
+    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+
+
+def through_air(start_mm, end_mm, duration_s: float, lift_mm: float) -> TipFunction:
+    """Minimum-jerk move from start to end, arched up by `lift_mm` along user +Z."""
+    start, end = np.asarray(start_mm, float), np.asarray(end_mm, float)
+    up = np.array([0.0, 0.0, 1.0])
+
+    def tip(t: np.ndarray) -> np.ndarray:
+        tau = np.clip(t / duration_s, 0.0, 1.0)
+        return start + np.outer(_minimum_jerk(tau), end - start) + np.outer(_bump(tau), lift_mm * up)
+
+    return tip
+
+
+def uneven_progress(rng: np.random.Generator, *, wobble: float = 0.35) -> Callable[[np.ndarray], np.ndarray]:
+    """A monotonic map [0, 1] -> [0, 1] for a hand's uneven speed.
+
+    Speed = smooth start and stop ramps times 1 + a few random slow sines (relative
+    amplitude `wobble`), kept above 20 % of the mean.
+    """
+    grid = np.linspace(0.0, 1.0, 2001)
+    ramp_width = rng.uniform(0.06, 0.12)
+    ramp = np.clip(np.minimum(grid, 1.0 - grid) / ramp_width, 0.0, 1.0)
+    ramp = ramp * ramp * (3.0 - 2.0 * ramp)
+    modulation = np.ones_like(grid)
+    for _ in range(3):
+        modulation += wobble / 2 * rng.uniform(0.4, 1.0) * np.sin(
+            2 * np.pi * rng.uniform(1.0, 4.0) * grid + rng.uniform(0, 2 * np.pi)
+        )
+    speed = ramp * np.maximum(modulation, 0.2)
+    progress = np.concatenate([[0.0], np.cumsum((speed[1:] + speed[:-1]) / 2)])
+    progress /= progress[-1]
+    return lambda tau: np.interp(tau, grid, progress)
+
+
+def along(points_at: Callable[[np.ndarray], np.ndarray], length_mm: float, duration_s: float,
+          rng: np.random.Generator, *, reverse: bool = False) -> TipFunction:
+    """Trace a path given by arc length (points_at(s) -> (n, 3)) at uneven speed."""
+    progress = uneven_progress(rng)
+
+    def tip(t: np.ndarray) -> np.ndarray:
+        fraction = progress(np.clip(t / duration_s, 0.0, 1.0))
+        s = (1.0 - fraction if reverse else fraction) * length_mm
+        return points_at(s)
+
+    return tip
+
+
+def line_points(start_mm, end_mm) -> tuple[Callable[[np.ndarray], np.ndarray], float]:
+    """points_at(s) and length for a straight line."""
+    start, end = np.asarray(start_mm, float), np.asarray(end_mm, float)
+    length = float(np.linalg.norm(end - start))
+    direction = (end - start) / length
+    return (lambda s: start + np.outer(np.asarray(s, float), direction)), length
