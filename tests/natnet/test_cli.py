@@ -1,0 +1,57 @@
+"""`pbdcell natnet decode` / `encode`, through the real command dispatcher."""
+import json
+import subprocess
+import sys
+
+from tests.natnet.natnet_samples import MOTIVE_21
+from pbdcell.cli import main as pbdcell
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "pbdcell", "natnet", *map(str, args)],
+                          capture_output=True, timeout=60)
+
+
+def test_decode_encode_roundtrip_in_process(tmp_path, capsys):
+    packet = MOTIVE_21 / "mocapframe_packet_v3.bin"
+    assert pbdcell(["natnet", "decode", "--natnet-version", "3.0", "--json", str(packet)]) == 0
+    line = capsys.readouterr().out
+    assert line.count("\n") == 1 and json.loads(line)["frame"] == 162734
+    (tmp_path / "frame.json").write_text(line)
+    out = tmp_path / "frame.bin"
+    assert pbdcell(["natnet", "encode", "--natnet-version", "3.0", str(tmp_path / "frame.json"), "-o", str(out)]) == 0
+    assert out.read_bytes() == packet.read_bytes()
+
+
+def test_convert_between_versions_via_stdout(tmp_path):
+    decoded = run("decode", "--natnet-version", "3.0", "--json", MOTIVE_21 / "mocapframe_packet_v3.bin")
+    (tmp_path / "f.json").write_bytes(decoded.stdout)
+    as_42 = run("encode", "--natnet-version", "4.2", tmp_path / "f.json")
+    assert as_42.returncode == 0 and as_42.stdout[:2] == b"\x07\x00"
+    (tmp_path / "f42.bin").write_bytes(as_42.stdout)
+    again = run("decode", "--natnet-version", "4.2", "--json", tmp_path / "f42.bin")
+    assert json.loads(again.stdout)["rigid_bodies"] == json.loads(decoded.stdout)["rigid_bodies"]
+
+
+def test_decode_capture_prints_one_line_per_datagram(capsys):
+    assert pbdcell(["natnet", "decode", "--natnet-version", "3.0", "--json",
+                    str(MOTIVE_21 / "raw" / "traffic.pcapng")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 550
+    assert sum(json.loads(line)["message"] == "FRAMEOFDATA" for line in lines) == 518
+
+
+def test_bad_file_gives_exit_1_and_one_line(tmp_path):
+    bad = tmp_path / "junk.bin"
+    bad.write_bytes(b"\x07\x00\x40\x00garbage")
+    result = run("decode", "--natnet-version", "3.0", "--json", bad)
+    assert result.returncode == 1 and result.stdout == b""
+    message = result.stderr.decode()
+    assert message.count("\n") == 1 and "junk.bin" in message and "Traceback" not in message
+    (tmp_path / "bad.json").write_text('{"message": "FRAMEOFDATA", "frame": "seven"}')
+    result = run("encode", "--natnet-version", "3.0", tmp_path / "bad.json")
+    assert result.returncode == 1 and result.stderr.decode().count("\n") == 1
+    result = run("decode", "--natnet-version", "9.9", "--json", bad)
+    assert result.returncode == 1 and "not supported" in result.stderr.decode()
+    result = run("decode", "--natnet-version", "3.0", "--json", tmp_path / "missing.bin")
+    assert result.returncode == 1 and "Traceback" not in result.stderr.decode()
