@@ -1,10 +1,15 @@
 """The planner: from a demonstration (tip stream) to a program plan (format v1).
 
-`plan_demonstration` is the whole pipeline as one pure function; the steps are
-modules of their own: `segmentation` (which motions are seams), `smoothing`,
-`fitting` (lines and arcs within a tolerance), `orientation` (how the torch is held)
-and `plan_builder` (the moves). `plan_schema` / `validate_plan` define the format.
+`plan_demonstration` is the whole pipeline as one pure function; its steps are modules
+of their own: `smoothing` (uniform grid, noise away), `segmentation` (which motions are
+seams), `fitting` (lines and arcs within a tolerance; the RDP baseline), `orientation`
+(how the torch is held) and `plan_moves` (the robot moves). `plan_schema` defines the
+format and `validate_plan` checks it. `synthetic` makes demonstrations with known truth.
 """
+from pbdcell.planning.plan_moves import MoveSettings
 from pbdcell.planning.plan_schema import PLAN_SCHEMA_ID, PlanError, plan_schema, validate_plan
+from pbdcell.planning.planner import DemonstrationError, PlannerSettings, plan_demonstration
+from pbdcell.planning.segmentation import SeamCommand, SegmentationRules
 
-__all__ = ["PLAN_SCHEMA_ID", "PlanError", "plan_schema", "validate_plan"]
+__all__ = ["PLAN_SCHEMA_ID", "DemonstrationError", "MoveSettings", "PlanError", "PlannerSettings",
+           "SeamCommand", "SegmentationRules", "plan_demonstration", "plan_schema", "validate_plan"]

@@ -72,6 +72,9 @@ _SEAM = {
         "t_start_s": {"type": "number", "description": "demonstration time where the seam starts, s"},
         "t_end_s": {"type": "number"},
         "source": {"enum": ["gesture", "command"], "description": "what delimited it: gestures or UI commands"},
+        "fit_tolerance_mm": {"type": "number", "exclusiveMinimum": 0,
+                             "description": "the bound the fit kept to against the smoothed path: the tolerance "
+                                            "minus a margin for the smoothing's own uncertainty"},
     },
 }
 
@@ -116,6 +119,10 @@ PLAN_SCHEMA: dict = {
         },
         "tolerance_mm": {"type": "number", "exclusiveMinimum": 0},
         "settings": {"type": "object", "description": "the planner settings used (informative)"},
+        "work_z_mm": {"type": ["number", "null"],
+                      "description": "height of the work surface in the user frame (given or inferred), mm"},
+        "warnings": {"type": "array", "items": {"type": "string"},
+                     "description": "what the planner could not do as asked, for the operator"},
         "moves": {"type": "array", "items": _MOVE},
         "seams": {"type": "array", "items": _SEAM},
     },

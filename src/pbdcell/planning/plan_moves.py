@@ -1,0 +1,114 @@
+"""Robot moves for fitted seams: torch state, speeds, blends, safe heights, orientation.
+
+For each seam, in demonstration order:
+
+1. travel in the air to the point `safe_height_mm` above the seam start: a `joint` move
+   for the first seam (from wherever the robot is), a `linear` move at that height from
+   the previous seam's retract point otherwise (a joint move could dip toward the work);
+2. `linear` straight down to the seam start at the approach speed, stopping there;
+3. the seam's `linear` / `circular` moves with the torch on at the weld speed, flying
+   through their joins by `seam_blend_mm` and stopping at the seam end;
+4. `linear` straight up to the safe height.
+
+Air moves hold the torch pose of the seam end they leave or the seam start they go to,
+so the torch never turns while it is close to the work.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pbdcell.planning.orientation import DEFAULT_ROLL_REFERENCE, USER_Z, torch_poses
+from pbdcell.seams import Arc, Line
+
+Primitive = Line | Arc
+
+
+@dataclass(frozen=True)
+class MoveSettings:
+    weld_speed_mm_s: float = 10.0
+    approach_speed_mm_s: float = 50.0      # down to a seam and up from it
+    transfer_speed_mm_s: float = 250.0     # in the air, at the safe height
+    safe_height_mm: float = 50.0           # above the seam's start and end
+    work_angle_deg: float = 90.0
+    travel_angle_deg: float = 10.0
+    roll_reference_user: tuple = tuple(DEFAULT_ROLL_REFERENCE)
+    seam_blend_mm: float | None = None     # fly distance inside a seam; None: the tolerance
+
+
+@dataclass(frozen=True)
+class SeamFit:
+    id: str
+    primitives: list[Primitive]
+    max_deviation_mm: float
+    t_start_s: float
+    t_end_s: float
+    source: str
+
+
+def _xyz(point) -> list[float]:
+    return [round(float(v), 4) + 0.0 for v in point]
+
+
+def _end_tangent(primitive: Primitive) -> np.ndarray:
+    return primitive.tangents_at(np.array([primitive.length]))[0]
+
+
+def _start_tangent(primitive: Primitive) -> np.ndarray:
+    return primitive.tangents_at(np.array([0.0]))[0]
+
+
+def plan_moves(fits: list[SeamFit], settings: MoveSettings, tolerance_mm: float) -> tuple[list[dict], list[dict]]:
+    """The plan's `moves` and `seams` lists for the fitted seams."""
+    blend = tolerance_mm if settings.seam_blend_mm is None else settings.seam_blend_mm
+    lift = settings.safe_height_mm * USER_Z
+    moves: list[dict] = []
+    seams: list[dict] = []
+
+    def pose(tangents):
+        zyz, quat = torch_poses(np.asarray(tangents), settings.work_angle_deg, settings.travel_angle_deg,
+                                np.asarray(settings.roll_reference_user, dtype=float))
+        return [[round(float(v), 6) + 0.0 for v in row] for row in zyz], \
+               [[round(float(v), 9) + 0.0 for v in row] for row in quat]
+
+    def add(kind, to, orientation, speed, blend_mm, process, seam=None, via=None):
+        zyz, quat = orientation
+        move = {"type": kind, "to": _xyz(to)}
+        if via is not None:
+            move["via"] = _xyz(via)
+        move.update({"orientation_zyz": zyz, "orientation_quat": quat, "speed": speed,
+                     "blend": blend_mm, "process": process, "seam": seam})
+        moves.append(move)
+
+    for number, fit in enumerate(fits):
+        start, end = fit.primitives[0].start, fit.primitives[-1].end
+        tangents = [_start_tangent(fit.primitives[0])] + [_end_tangent(p) for p in fit.primitives]
+        zyz, quat = pose(tangents)
+        at_start = (zyz[0], quat[0])
+        add("joint" if number == 0 else "linear", start + lift, at_start,
+            settings.transfer_speed_mm_s, 0.0, False)
+        add("linear", start, at_start, settings.approach_speed_mm_s, 0.0, False)
+        first_move = len(moves)
+        for index, primitive in enumerate(fit.primitives):
+            last = index == len(fit.primitives) - 1
+            orientation = (zyz[index + 1], quat[index + 1])
+            if isinstance(primitive, Arc):
+                via = primitive.points_at(np.array([0.5 * primitive.length]))[0]
+                add("circular", primitive.end, orientation, settings.weld_speed_mm_s,
+                    0.0 if last else blend, True, fit.id, via)
+            else:
+                add("linear", primitive.end, orientation, settings.weld_speed_mm_s,
+                    0.0 if last else blend, True, fit.id)
+        last_move = len(moves) - 1
+        add("linear", end + lift, (zyz[-1], quat[-1]), settings.approach_speed_mm_s, 0.0, False)
+        arcs = sum(isinstance(p, Arc) for p in fit.primitives)
+        seams.append({
+            "id": fit.id, "first_move": first_move, "last_move": last_move,
+            "start": _xyz(start), "end": _xyz(end),
+            "length_mm": round(float(sum(p.length for p in fit.primitives)), 4),
+            "lines": len(fit.primitives) - arcs, "arcs": arcs,
+            "max_deviation_mm": round(float(fit.max_deviation_mm), 6),
+            "t_start_s": round(fit.t_start_s, 6), "t_end_s": round(fit.t_end_s, 6), "source": fit.source,
+        })
+    return moves, seams

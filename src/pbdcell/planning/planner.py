@@ -1,0 +1,150 @@
+"""From a demonstration to a program plan: the whole pipeline as one pure function.
+
+tip stream (mocap frame) -> user frame -> uniform grid -> seams (segmentation) ->
+smoothed path of each seam -> lines and arcs within the tolerance (fitting) -> moves
+with torch state and orientation (plan_moves) -> plan v1.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Iterable
+
+import numpy as np
+
+from pbdcell.errors import PbdError
+from pbdcell.planning.fitting import fit_lines_and_arcs, max_deviation
+from pbdcell.planning.plan_moves import MoveSettings, SeamFit, plan_moves
+from pbdcell.planning.plan_schema import PLAN_FORMAT_VERSION, PLAN_SCHEMA_ID
+from pbdcell.planning.segmentation import SeamCommand, SegmentationRules, segment_track
+from pbdcell.planning.smoothing import (noise_sigma_mm, resample_uniform, smoothed_positions,
+                                        smoothing_gain, thin_polyline)
+
+
+class DemonstrationError(PbdError):
+    """A demonstration or frame the planner cannot use."""
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    tolerance_mm: float = 0.2            # path approximation, end to end (see noise_margin_sigmas)
+    smoothing_window_s: float = 0.5      # Savitzky-Golay window over the tip stream
+    noise_margin_sigmas: float = 3.0     # share of the tolerance kept for the smoothed path's own error
+    arcs: bool = True                    # False: lines only
+    max_arc_sweep_deg: float = 240.0
+    moves: MoveSettings = field(default_factory=MoveSettings)
+    segmentation: SegmentationRules = field(default_factory=SegmentationRules)
+
+    def __post_init__(self) -> None:
+        if not self.tolerance_mm > 0:
+            raise DemonstrationError(f"the tolerance must be positive, got {self.tolerance_mm!r} mm")
+        if not self.smoothing_window_s > 0:
+            raise DemonstrationError(f"smoothing_window_s must be positive, got {self.smoothing_window_s!r}")
+
+
+def _check_demonstration(t_s, p_mm) -> tuple[np.ndarray, np.ndarray]:
+    t = np.asarray(t_s, dtype=float)
+    p = np.asarray(p_mm, dtype=float)
+    if t.ndim != 1 or p.shape != (len(t), 3):
+        raise DemonstrationError(f"the tip stream needs N times and N x 3 positions, got shapes {t.shape} and {p.shape}")
+    if len(t) == 0:
+        raise DemonstrationError("the demonstration is empty")
+    if not np.all(np.isfinite(t)):
+        raise DemonstrationError(f"non-finite time at sample {int(np.flatnonzero(~np.isfinite(t))[0])}")
+    if np.any(np.isinf(p)):
+        raise DemonstrationError(f"infinite position at sample {int(np.flatnonzero(np.isinf(p).any(axis=1))[0])}")
+    backwards = np.flatnonzero(np.diff(t) <= 0)
+    if len(backwards):
+        i = int(backwards[0])
+        raise DemonstrationError(f"times must increase: sample {i + 1} (t={t[i + 1]!r} s) does not come "
+                                 f"after sample {i} (t={t[i]!r} s)")
+    if np.count_nonzero(np.all(np.isfinite(p), axis=1)) < 2:
+        raise DemonstrationError("the demonstration has fewer than two tracked tip positions")
+    return t, p
+
+
+def _check_frame(origin, rotation) -> tuple[np.ndarray, np.ndarray]:
+    origin = np.asarray(origin, dtype=float)
+    R = np.asarray(rotation, dtype=float)
+    if origin.shape != (3,) or R.shape != (3, 3) or not (np.all(np.isfinite(origin)) and np.all(np.isfinite(R))):
+        raise DemonstrationError("the user frame needs a finite origin [x, y, z] and a 3x3 rotation")
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0:
+        raise DemonstrationError("the frame rotation is not a proper rotation matrix (orthonormal, det +1)")
+    return origin, R
+
+
+def _fit_tolerance(settings: PlannerSettings, sigma_smoothed_mm: float, warnings: list[str]) -> float:
+    """The tolerance left for the fit once the smoothed path's own uncertainty is set aside."""
+    margin = settings.noise_margin_sigmas * sigma_smoothed_mm
+    if margin > 0.5 * settings.tolerance_mm:
+        warnings.append(f"the demonstration is noisy for a {settings.tolerance_mm} mm tolerance (smoothed path "
+                        f"uncertain by {sigma_smoothed_mm:.3f} mm rms): the fit uses half the tolerance")
+    return max(settings.tolerance_mm - margin, 0.5 * settings.tolerance_mm)
+
+
+def plan_demonstration(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation,
+                       settings: PlannerSettings | None = None, *,
+                       commands: Iterable[SeamCommand] = (), demonstration_id: str | None = None,
+                       calibration_id: str | None = None) -> dict:
+    """The program plan (format v1) for one demonstration.
+
+    `tip_mocap_mm` (N, 3) in the mocap frame at times `tip_t_s` (N,), strictly
+    increasing; rows with NaN are occluded frames. The frame maps user to mocap
+    coordinates: p_mocap = frame_origin + frame_rotation @ p_user. `commands` are UI
+    start/stop events in demonstration time.
+    """
+    settings = settings or PlannerSettings()
+    t, p_mocap = _check_demonstration(tip_t_s, tip_mocap_mm)
+    origin, R = _check_frame(frame_origin, frame_rotation)
+    p_user = (p_mocap - origin) @ R
+    rules = settings.segmentation
+    track = resample_uniform(t, p_user, rules.max_gap_s)
+    segmentation = segment_track(track, rules, commands)
+    warnings = list(segmentation.warnings)
+
+    smooth = smoothed_positions(track, settings.smoothing_window_s)
+    sigma_smoothed = float(np.linalg.norm(noise_sigma_mm(track))) * smoothing_gain(settings.smoothing_window_s,
+                                                                                   track.dt_s)
+    fit_tolerance = _fit_tolerance(settings, sigma_smoothed, warnings)
+
+    fits: list[SeamFit] = []
+    for span in segmentation.spans:
+        inside = (track.t_s >= span.t_start_s) & (track.t_s <= span.t_end_s) & (track.run >= 0)
+        path = thin_polyline(smooth[inside], 0.5 * fit_tolerance)
+        if len(path) < 2 or np.max(np.linalg.norm(path - path[0], axis=1)) < fit_tolerance:
+            warnings.append(f"the seam at t={span.t_start_s:.2f}..{span.t_end_s:.2f} s has no tracked motion: skipped")
+            continue
+        primitives = fit_lines_and_arcs(path, fit_tolerance, arcs=settings.arcs,
+                                        max_arc_sweep_deg=settings.max_arc_sweep_deg)
+        fits.append(SeamFit(f"seam-{len(fits) + 1}", primitives, max_deviation(primitives, path),
+                            span.t_start_s, span.t_end_s, span.source))
+    if not fits:
+        warnings.append("no seam found in the demonstration")
+
+    moves, seams = plan_moves(fits, settings.moves, settings.tolerance_mm)
+    for seam in seams:
+        seam["fit_tolerance_mm"] = round(fit_tolerance, 6)
+    return {
+        "schema": PLAN_SCHEMA_ID,
+        "version": PLAN_FORMAT_VERSION,
+        "units": {"length": "mm", "angle": "deg", "speed": "mm/s"},
+        "user_frame": {"calibration_id": calibration_id, "origin_mocap_mm": origin.tolist(),
+                       "R_mocap_from_user": R.tolist()},
+        "demonstration": {"id": demonstration_id, "frames": int(len(t)),
+                          "t_start_s": float(t[0]), "t_end_s": float(t[-1])},
+        "tolerance_mm": settings.tolerance_mm,
+        "settings": _jsonable(asdict(settings)),
+        "work_z_mm": None if segmentation.work_z_mm is None else round(segmentation.work_z_mm, 4),
+        "moves": moves,
+        "seams": seams,
+        "warnings": warnings,
+    }
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {key: _jsonable(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_jsonable(item) for item in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

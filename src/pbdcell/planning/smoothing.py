@@ -1,0 +1,180 @@
+"""The tip stream on a uniform time grid, its speed, and its smoothed path.
+
+Mocap frames arrive at a nearly fixed rate with dropped or occluded frames in between.
+Everything downstream wants a uniform grid, so the valid samples are interpolated onto
+one (linearly) and every grid point remembers whether a real measurement is behind it.
+Gaps longer than `max_gap_s` are not bridged: grid points inside them belong to no run
+(`run == -1`) and nothing is smoothed across them.
+
+Smoothing is a median filter (outliers away) followed by a Savitzky-Golay filter in time
+that fits only measured samples (`local_polynomial`): the hand moves smoothly in time, the
+noise is white, and a cubic over half a second follows arcs and speed changes with
+negligible bias while cutting the noise about five times. A short occlusion is bridged
+by the same cubic, fitted to the measurements on both sides of it, which follows the
+curve the hand was drawing (a chord or a spline through noisy end samples would not).
+The filter is linear, so its effect on the noise is known (`smoothing_gain`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import correlate1d, median_filter
+from scipy.signal import savgol_coeffs
+
+
+@dataclass(frozen=True)
+class Track:
+    """Tip positions on a uniform time grid."""
+
+    t_s: np.ndarray          # (M,) grid times
+    p_mm: np.ndarray         # (M, 3) positions; NaN inside long gaps
+    measured: np.ndarray     # (M,) bool: a real sample lies within half a step
+    run: np.ndarray          # (M,) int: index of the contiguous run, -1 inside long gaps
+    dt_s: float
+
+    def runs(self) -> list[np.ndarray]:
+        """Grid indices of each contiguous run, in time order."""
+        return [np.flatnonzero(self.run == r) for r in range(int(self.run.max(initial=-1)) + 1)]
+
+
+def resample_uniform(t_s: np.ndarray, p_mm: np.ndarray, max_gap_s: float) -> Track:
+    """Put the finite rows of (t_s, p_mm) on a grid of the median sampling step.
+
+    Needs at least two finite rows and strictly increasing times (checked upstream).
+    """
+    valid = np.all(np.isfinite(p_mm), axis=1)
+    t_valid, p_valid = t_s[valid], p_mm[valid]
+    dt = float(np.median(np.diff(t_valid)))
+    count = int(np.floor((t_valid[-1] - t_valid[0]) / dt + 1e-9)) + 1
+    grid = t_valid[0] + dt * np.arange(count)
+    # Each grid point's neighbouring samples: is the gap around it short enough to bridge?
+    after = np.clip(np.searchsorted(t_valid, grid), 1, len(t_valid) - 1)
+    gap = t_valid[after] - t_valid[after - 1]
+    bridged = gap <= max_gap_s
+    nearest_offset = np.minimum(np.abs(t_valid[after] - grid), np.abs(grid - t_valid[after - 1]))
+    measured = nearest_offset <= 0.5 * dt + 1e-12
+    positions = np.column_stack([np.interp(grid, t_valid, p_valid[:, k]) for k in range(3)])
+    positions[~bridged] = np.nan
+    run = np.cumsum(np.concatenate([[bridged[0]], bridged[1:] & ~bridged[:-1]])) - 1
+    run = np.where(bridged, run, -1)
+    return Track(grid, positions, measured & bridged, run, dt)
+
+
+def odd_window(window_s: float, dt_s: float, minimum: int) -> int:
+    """A filter length in samples: odd, at least `minimum`."""
+    samples = max(int(round(window_s / dt_s)), minimum)
+    return samples + 1 - samples % 2
+
+
+def local_polynomial(values: np.ndarray, weights: np.ndarray, window: int, order: int,
+                     deriv: int = 0) -> np.ndarray:
+    """Savitzky-Golay that skips missing samples: at every grid point, the least-squares
+    polynomial of `order` through the samples of weight 1 within `window`, evaluated
+    there (deriv 0) or its slope per sample (deriv 1). NaN where fewer than half the
+    window's samples are measured.
+
+    With every weight 1 this is exactly the Savitzky-Golay filter; with occluded
+    samples at weight 0 it fits through the gap instead of through guessed values. The
+    fits use running sums of powers of the offset (one correlation per moment), so the
+    cost is linear in the number of samples.
+    """
+    half = window // 2
+    u = np.arange(-half, half + 1) / half      # offsets scaled to [-1, 1] for conditioning
+    w = weights.astype(float)
+    y = np.where(weights[:, None], values, 0.0)
+    # correlate1d sums kernel[j] * x[i + j - half]: the moments of the samples around i.
+    moments = np.stack([correlate1d(w, u ** m, mode="constant") for m in range(2 * order + 1)], axis=1)
+    normal = moments[:, np.add.outer(np.arange(order + 1), np.arange(order + 1))]   # (M, k, k)
+    rhs = np.stack([correlate1d(y, u ** m, axis=0, mode="constant") for m in range(order + 1)], axis=1)
+    # A fit needs measurements over at least half its window (as at the end of a run);
+    # deeper inside an occlusion it would be an extrapolation of noise.
+    enough = correlate1d(w, np.ones(window), mode="constant") >= max(order + 2, half + 1)
+    out = np.full(values.shape, np.nan)
+    if np.any(enough):
+        coefficients = np.linalg.solve(normal[enough], rhs[enough])             # (M', k, 3)
+        out[enough] = coefficients[:, deriv] / (half ** deriv)
+    return out
+
+
+def _filter_runs(track: Track, apply) -> np.ndarray:
+    """Apply a filter to each run; where an occlusion left a fit too few samples, interpolate."""
+    out = np.full_like(track.p_mm, np.nan)
+    for indices in track.runs():
+        filtered = apply(track.p_mm[indices], track.measured[indices])
+        known = np.all(np.isfinite(filtered), axis=1)
+        if known.any() and not known.all():
+            for axis in range(filtered.shape[1]):
+                filtered[~known, axis] = np.interp(np.flatnonzero(~known), np.flatnonzero(known),
+                                                   filtered[known, axis])
+        out[indices] = filtered
+    return out
+
+
+def smoothed_positions(track: Track, window_s: float, polyorder: int = 3, median_window: int = 5) -> np.ndarray:
+    """(M, 3) median- then Savitzky-Golay-smoothed positions; NaN inside long gaps.
+
+    Only measured samples enter the fits; grid points in short occlusions get the value
+    of the local fit through the measurements around them.
+    """
+    window = odd_window(window_s, track.dt_s, polyorder + 2)
+
+    def smooth(points: np.ndarray, measured: np.ndarray) -> np.ndarray:
+        despiked = median_filter(points, size=(median_window, 1), mode="nearest")
+        return local_polynomial(despiked, measured, window, polyorder)
+
+    return _filter_runs(track, smooth)
+
+
+def velocities(track: Track, window_s: float, polyorder: int = 2) -> np.ndarray:
+    """(M, 3) velocity in mm/s: the local polynomial slope over `window_s`."""
+    window = odd_window(window_s, track.dt_s, polyorder + 2)
+    return _filter_runs(track, lambda points, measured: local_polynomial(points, measured, window, polyorder,
+                                                                         deriv=1) / track.dt_s)
+
+
+def smoothing_gain(window_s: float, dt_s: float, polyorder: int = 3) -> float:
+    """Standard deviation of the smoothed output per unit of white input noise."""
+    window = odd_window(window_s, dt_s, polyorder + 2)
+    return float(np.sqrt(np.sum(savgol_coeffs(window, polyorder) ** 2)))
+
+
+def noise_sigma_mm(track: Track) -> np.ndarray:
+    """(3,) per-axis white-noise estimate from measured samples.
+
+    Second differences of white noise have variance 6 sigma^2, and at mocap rates the
+    hand's own acceleration contributes little to them; a median absolute deviation
+    keeps the estimate robust to the fast parts of the motion.
+    """
+    sigmas = []
+    for indices in track.runs():
+        ok = track.measured[indices]
+        d2 = np.diff(track.p_mm[indices], n=2, axis=0)
+        d2 = d2[ok[1:-1] & ok[:-2] & ok[2:]]
+        if len(d2) >= 10:
+            sigmas.append((len(d2), 1.4826 * np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0) / np.sqrt(6)))
+    if not sigmas:
+        return np.zeros(3)
+    weights = np.array([n for n, _ in sigmas], dtype=float)
+    return np.average(np.array([s for _, s in sigmas]), axis=0, weights=weights)
+
+
+def thin_polyline(points: np.ndarray, min_spacing_mm: float) -> np.ndarray:
+    """Keep a vertex only once it is `min_spacing_mm` from the last kept one (rests collapse).
+
+    The last vertex is always kept, so the path still ends where it ended.
+    """
+    if len(points) == 0:
+        return points
+    kept = [0]
+    anchor = points[0]
+    for index in range(1, len(points)):
+        if np.linalg.norm(points[index] - anchor) >= min_spacing_mm:
+            kept.append(index)
+            anchor = points[index]
+    if kept[-1] != len(points) - 1:
+        if len(kept) > 1 and np.linalg.norm(points[-1] - points[kept[-1]]) < min_spacing_mm:
+            kept[-1] = len(points) - 1
+        else:
+            kept.append(len(points) - 1)
+    return points[kept]
