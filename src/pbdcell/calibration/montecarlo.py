@@ -18,7 +18,9 @@ from .fit import fit_user_frame
 from .uncertainty import ball_corner_user, point_jacobian
 
 NOISE_READINGS = ("rms3d", "per_axis")  # "sigma = 1 mm" as the 3-D RMS, or per axis
-BOUND = "bound"
+BOUND = "bound"  # the Cramer-Rao bound of the perpendicular (square-corner) model
+BOUND_FREE = "bound_free"  # that of the larger model with a free edge angle
+BOUND_NAMES = {PERPENDICULAR: BOUND, FREE: BOUND_FREE}
 METRICS = ("origin_mm", "x_axis_deg", "z_axis_deg", "rotation_deg")
 
 
@@ -102,25 +104,28 @@ class Trial:
     t_y_mm: np.ndarray
 
 
-def _with_rest(points: np.ndarray, n_rest: int) -> np.ndarray:
-    if n_rest == 0:
-        return points
-    return np.vstack([np.repeat(points[:1], n_rest, axis=0), points, np.repeat(points[-1:], n_rest, axis=0)])
-
-
 def synthetic_trial(config: SyntheticTest, rng: np.random.Generator) -> Trial:
-    """One random pose, one pair of noisy traces; each stroke runs either way."""
+    """One random pose, one pair of noisy traces; each stroke runs either way.
+
+    The moving part is drawn first and the resting clouds last, so the same generator state
+    gives the same moving points with or without rests (paired comparisons).
+    """
     rotation = Rotation.random(random_state=rng).as_matrix()
     origin = rng.uniform(-1000.0, 1000.0, 3)
     t_x, t_y = edge_positions(config, rng)
     clean_x, clean_y = ball_lines_user(config, t_x, t_y)
-    traces = []
-    for clean, sigma in ((clean_x, config.noise_per_axis_mm), (clean_y, config.y_noise_per_axis_mm)):
+    sigmas = (config.noise_per_axis_mm, config.y_noise_per_axis_mm)
+    moving = []
+    for clean, sigma in zip((clean_x, clean_y), sigmas):
         if rng.random() < 0.5:
             clean = clean[::-1]
-        clean = _with_rest(clean, config.rest_points)
-        noisy_user = clean + rng.normal(0.0, sigma, clean.shape)
-        traces.append(origin + noisy_user @ rotation.T)
+        moving.append(clean + rng.normal(0.0, sigma, clean.shape))
+    traces = []
+    for noisy, sigma in zip(moving, sigmas):
+        if config.rest_points:
+            noise = rng.normal(0.0, sigma, (2, config.rest_points, 3))
+            noisy = np.vstack([noisy[0] + noise[0], noisy, noisy[-1] + noise[1]])
+        traces.append(origin + noisy @ rotation.T)
     return Trial(traces[0], traces[1], origin, rotation, t_x, t_y)
 
 
@@ -162,24 +167,24 @@ def simulate(
     rng: np.random.Generator,
     *,
     methods: tuple[str, ...] = ("paper", "optimal"),
-    bound_model: str | None = PERPENDICULAR,
+    bound_models: tuple[str, ...] = (PERPENDICULAR, FREE),
     fit_options: dict | None = None,
     on_trial: Callable[[int], None] | None = None,
 ) -> dict[str, dict[str, np.ndarray]]:
-    """Errors per trial: {method or "bound": {metric: array of n_trials}}."""
-    data_rng, bound_rng = rng.spawn(2)
-    names = list(methods) + ([BOUND] if bound_model else [])
+    """Errors per trial: {method, "bound" or "bound_free": {metric: array of n_trials}}."""
+    trial_rngs, bound_rng = rng.spawn(n_trials), rng.spawn(1)[0]
+    names = list(methods) + [BOUND_NAMES[model] for model in bound_models]
     errors = {name: {metric: np.empty(n_trials) for metric in METRICS} for name in names}
     options = dict(tip_radius=config.tip_radius_mm, cuboid_height=config.cuboid_height_mm) | (fit_options or {})
     for i in range(n_trials):
-        trial = synthetic_trial(config, data_rng)
+        trial = synthetic_trial(config, trial_rngs[i])
         results = {}
         for method in methods:
             fit = fit_user_frame(trial.x_line, trial.y_line, method=method, **options)
             results[method] = frame_errors(fit.origin_mocap_mm, fit.R_mocap_from_user, trial.origin_mocap_mm,
                                            trial.R_mocap_from_user)
-        if bound_model:
-            results[BOUND] = bound_sample(config, trial.t_x_mm, trial.t_y_mm, bound_rng, bound_model)
+        for model in bound_models:
+            results[BOUND_NAMES[model]] = bound_sample(config, trial.t_x_mm, trial.t_y_mm, bound_rng, model)
         for name, values in results.items():
             for metric, value in values.items():
                 errors[name][metric][i] = value

@@ -1,0 +1,1 @@
+"""Qualification harnesses: reproducible measurements of each stage of the cell."""
