@@ -20,6 +20,7 @@ from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
 from pbdcell.bus.contract import TIP_POSE, TOPICS, TRACKER_STATUS
 from pbdcell.bus.service import running
 from pbdcell.errors import PbdError
+from pbdcell.geometry import quat_xyzw_from_matrix
 from pbdcell.tracking import default_pointer_model, load_pointer_model, tip_from_rigid_body, track
 
 
@@ -77,7 +78,7 @@ class Tracker:
         if not result.ok:
             self.rejected[rejection_kind(result.reason)] += 1
             return None
-        return ([float(v) for v in result.tip_mm], [float(q) for q in result.orientation_xyzw()],
+        return ([float(v) for v in result.tip_mm], quat_xyzw_from_matrix(result.R_mocap_from_pointer),
                 float(result.residual_rms_mm), float(result.quality))
 
     def _rigid_body_pose(self, frame: dict):
@@ -121,7 +122,8 @@ def main(argv: list[str]) -> int:
             if message is not None:
                 tips.send(message)
 
-        svc.subscribe(TOPICS["mocap_frames"], on_frame)
+        # Inline: tracking is fast, and a hand-off to another thread would cost more than it does.
+        svc.subscribe(TOPICS["mocap_frames"], on_frame, inline=True)
         svc.every(1.0, lambda: status.send(tracker.status()))
         svc.wait()
     return 0

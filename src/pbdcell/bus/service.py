@@ -76,42 +76,53 @@ class Service:
         return pub
 
     def subscribe(self, topic: Topic | str, handler: Callable[[dict], None], *,
-                  schema: Schema | None = None, queue_size: int = 8192) -> None:
-        """Decode every sample with the topic's schema and hand it to `handler` on a worker thread.
+                  schema: Schema | None = None, queue_size: int = 8192, inline: bool = False) -> None:
+        """Decode every sample with the topic's schema and hand it to `handler`.
 
-        Undecodable samples are counted and logged, never raised. If the queue overflows
-        (handler far slower than the stream) the newest sample is dropped and counted.
+        By default the handler runs on a worker thread fed by a bounded queue; if the
+        queue overflows (handler far slower than the stream) the sample is dropped and
+        counted. `inline` runs it on the subscription's own callback thread instead
+        (lower latency; the handler must be quick: a slow one back-pressures the stream).
+        Undecodable samples are counted and logged, never raised.
         """
         key = topic if isinstance(topic, str) else self.key(topic)
         schema = schema or topic.schema  # type: ignore[union-attr]
-        inbox: queue.Queue = queue.Queue(maxsize=queue_size)
 
-        def on_sample(sample: zenoh.Sample) -> None:
-            if sample.kind != zenoh.SampleKind.PUT:
+        def deliver(payload: bytes) -> None:
+            try:
+                message = schema.decode(payload)
+            except MessageError as error:
+                self.bad_messages += 1
+                self.log.warning("bad message", key=key, error=str(error))
                 return
             try:
-                inbox.put_nowait(sample.payload.to_bytes())
-            except queue.Full:
-                self.bad_messages += 1
+                handler(message)
+            except Exception:  # a handler bug must not kill the service's intake
+                self.log.error("handler failed", key=key, exc_info=True)
 
-        def work() -> None:
-            while not self.stop.is_set():
+        if inline:
+            def on_sample(sample: zenoh.Sample) -> None:
+                if sample.kind == zenoh.SampleKind.PUT:
+                    deliver(sample.payload.to_bytes())
+        else:
+            inbox: queue.Queue = queue.Queue(maxsize=queue_size)
+
+            def on_sample(sample: zenoh.Sample) -> None:
+                if sample.kind != zenoh.SampleKind.PUT:
+                    return
                 try:
-                    payload = inbox.get(timeout=0.2)
-                except queue.Empty:
-                    continue
-                try:
-                    message = schema.decode(payload)
-                except MessageError as error:
+                    inbox.put_nowait(sample.payload.to_bytes())
+                except queue.Full:
                     self.bad_messages += 1
-                    self.log.warning("bad message", key=key, error=str(error))
-                    continue
-                try:
-                    handler(message)
-                except Exception:  # a handler bug must not kill the service's intake
-                    self.log.error("handler failed", key=key, exc_info=True)
 
-        self._start_thread(work, f"sub:{key}")
+            def work() -> None:
+                while not self.stop.is_set():
+                    try:
+                        deliver(inbox.get(timeout=0.2))
+                    except queue.Empty:
+                        continue
+
+            self._start_thread(work, f"sub:{key}")
         self._declared.append(self.session.declare_subscriber(key, on_sample))
 
     def command(self, name: str, handler: Callable[[dict, str | None], Any]) -> None:

@@ -63,7 +63,8 @@ def stream(args: argparse.Namespace, stop: threading.Event, truth: TruthOut | No
     version = parse_version(args.natnet_version)
     identity = ServerIdentity(version=version, data_port=args.data_port, multicast=not args.unicast,
                               multicast_address=args.multicast_group, frame_rate_hz=args.rate_hz)
-    frames = playback.Playback(args.scenario, rate_hz=args.rate_hz, seed=args.seed, loop=not args.once)
+    frames = playback.Playback(args.scenario, rate_hz=args.rate_hz, seed=args.seed, loop=not args.once,
+                               faults=not args.no_faults)
     server = NatNetServer(identity, model_definitions=frames.model_definitions())
     command = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     command.bind((args.bind, args.command_port))
@@ -130,6 +131,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--multicast-group", default=natnet.DEFAULT_MULTICAST_ADDRESS)
     parser.add_argument("--unicast", action="store_true", help="stream to connected clients instead of multicast")
     parser.add_argument("--once", action="store_true", help="play the scenario once, then stop")
+    parser.add_argument("--no-faults", action="store_true", help="no occlusions, dropouts or ghost markers")
     parser.add_argument("--frames", type=int, default=0, help="stop after N frames (0: never)")
     parser.add_argument("--truth-out", help="write the scenario's ground truth (JSON) to this file")
     parser.add_argument("--publish-truth", action="store_true", help="join the bus and publish the ground truth")

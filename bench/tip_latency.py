@@ -1,0 +1,134 @@
+"""NatNet packet received -> tip pose delivered to a subscriber, through a real router.
+
+Runs router, simulated Motive (unicast, no faults), capture and tracker as processes,
+subscribes to frames and tips, and prints latency percentiles (capture's receive time
+of the datagram to this subscriber's receive time, same host clock) and losses, at
+120 Hz and at 1 kHz. The figure to beat: p99 under 2 ms at 120 Hz, and 1 kHz sustained
+for 60 s with no frame lost.
+
+    .venv/bin/python bench/tip_latency.py [--seconds-120 20] [--seconds-1k 60]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+import zenoh
+
+from pbdcell.bus.config import BusConfig
+from pbdcell.bus.contract import MOCAP_FRAME, TIP_POSE, TOPICS, TRACKER_STATUS
+
+TARGET_P99_MS = 2.0
+
+
+def free_port(kind=socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def run(rate_hz: float, seconds: float) -> dict:
+    router_port, natnet_port = free_port(), free_port(socket.SOCK_DGRAM)
+    endpoint = f"tcp/127.0.0.1:{router_port}"
+    env = {**os.environ, "PBD_CELL_ID": "bench", "PBD_ZENOH_CONNECT": endpoint}
+    logs = tempfile.mkdtemp(prefix="pbdcell-bench-")
+    procs = []
+
+    def start(*args):
+        log = open(os.path.join(logs, args[0] + ".log"), "wb")
+        procs.append(subprocess.Popen([sys.executable, "-m", "pbdcell", *args], env=env, stdout=log,
+                                      stderr=subprocess.STDOUT))
+        return procs[-1]
+
+    start("router", "--listen", endpoint)
+    time.sleep(1.0)
+    frames_seq, tips_seq, latencies_ns, frame_latencies_ns, statuses = [], [], [], [], []
+    lock = threading.Lock()
+
+    def on_frame(sample):
+        now = time.time_ns()
+        message = MOCAP_FRAME.decode(sample.payload.to_bytes())
+        with lock:
+            frames_seq.append(message["seq"])
+            frame_latencies_ns.append(now - message["receive_time_ns"])
+
+    def on_tip(sample):
+        now = time.time_ns()
+        message = TIP_POSE.decode(sample.payload.to_bytes())
+        with lock:
+            tips_seq.append(message["seq"])
+            latencies_ns.append(now - message["receive_time_ns"])
+
+    def on_status(sample):
+        statuses.append(TRACKER_STATUS.decode(sample.payload.to_bytes()))
+
+    session = zenoh.open(BusConfig(cell_id="bench", connect=(endpoint,)).zenoh_config_object())
+    subs = [session.declare_subscriber(TOPICS[name].key_for("bench"), handler)
+            for name, handler in (("mocap_frames", on_frame), ("tip_pose", on_tip), ("tracker_status", on_status))]
+    start("tracker")
+    start("capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1", "--interface", "127.0.0.1",
+          "--command-port", str(natnet_port))
+    time.sleep(2.0)
+    frames_total = int(rate_hz * (seconds + 2.0))
+    sim = start("sim", "--scenario", "idle", "--no-faults", "--unicast", "--rate-hz", str(rate_hz),
+                "--command-port", str(natnet_port), "--frames", str(frames_total))
+    sim.wait(seconds + 120)
+    time.sleep(2.5)
+    for sub in subs:
+        sub.undeclare()
+    session.close()
+    for proc in reversed(procs):
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10)
+    with lock:
+        latency_ms = np.array(latencies_ns) / 1e6
+        frame_ms = np.array(frame_latencies_ns) / 1e6
+        frames_seq_, tips_seq_ = list(frames_seq), list(tips_seq)
+    # Skip the first second: the client connects while the stream is already running.
+    warm = int(rate_hz)
+    steady = latency_ms[warm:]
+    tracker = statuses[-1] if statuses else {}
+    return {
+        "rate_hz": rate_hz, "frames_published": len(frames_seq_), "tips_received": len(tips_seq_),
+        "frames_missing_on_bus": (frames_seq_[-1] - frames_seq_[0] + 1 - len(frames_seq_)) if frames_seq_ else None,
+        "tips_missing_on_bus": (tips_seq_[-1] - tips_seq_[0] + 1 - len(tips_seq_)) if tips_seq_ else None,
+        "tracker_frames": tracker.get("frames"), "tracker_rejected": tracker.get("rejected"),
+        "p50_ms": float(np.percentile(steady, 50)), "p90_ms": float(np.percentile(steady, 90)),
+        "p99_ms": float(np.percentile(steady, 99)), "max_ms": float(steady.max()), "samples": int(len(steady)),
+        "frame_p50_ms": float(np.percentile(frame_ms[warm:], 50)),
+        "frame_p99_ms": float(np.percentile(frame_ms[warm:], 99)),
+        "logs": logs,
+    }
+
+
+def report(result: dict) -> None:
+    print(f"{result['rate_hz']:.0f} Hz: {result['samples']} tips; latency p50 {result['p50_ms']:.3f} ms, "
+          f"p90 {result['p90_ms']:.3f}, p99 {result['p99_ms']:.3f}, max {result['max_ms']:.3f}; "
+          f"p99 / {TARGET_P99_MS} ms target = {result['p99_ms'] / TARGET_P99_MS:.2f}")
+    print(f"   of which capture stage (datagram -> frame on the bus): p50 {result['frame_p50_ms']:.3f} ms, "
+          f"p99 {result['frame_p99_ms']:.3f} ms")
+    print(f"   frames published {result['frames_published']}, missing on the bus {result['frames_missing_on_bus']}; "
+          f"tips {result['tips_received']}, missing {result['tips_missing_on_bus']}; tracker saw "
+          f"{result['tracker_frames']} frames, rejected {result['tracker_rejected']}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seconds-120", type=float, default=20.0)
+    parser.add_argument("--seconds-1k", type=float, default=60.0)
+    args = parser.parse_args()
+    for rate, seconds in ((120.0, args.seconds_120), (1000.0, args.seconds_1k)):
+        if seconds > 0:
+            report(run(rate, seconds))
+
+
+if __name__ == "__main__":
+    main()
