@@ -197,3 +197,18 @@ def test_demo_playlist_loops_calibration_then_seams():
 def test_unknown_scenario_is_named():
     with pytest.raises(KeyError, match="unknown scenario 'nope'"):
         make_scenario("nope")
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_the_pointer_never_goes_through_the_cuboid_or_the_table(name):
+    for seed in range(3):
+        scenario = make_scenario(name, seed, noise=NOISE_FREE)
+        world, lx, ly, h = scenario.world, *scenario.world.cuboid_mm
+        centroid = scenario.markers_true_mm.mean(axis=1)
+        for f in np.linspace(0.0, 1.0, 21):  # points along the shaft, tip to markers
+            p = world.mocap_to_user(scenario.tip_mocap_mm + f * (centroid - scenario.tip_mocap_mm))
+            inside = (p[:, 0] > 0) & (p[:, 0] < lx) & (p[:, 1] > 0) & (p[:, 1] < ly) & (p[:, 2] > -h) & (p[:, 2] < 0)
+            assert not inside.any(), f"seed {seed}: shaft inside the cuboid at t = {scenario.time_s[inside][0]:.2f} s"
+            assert (p[:, 2] >= -h + MODEL.tip_radius_mm - 1e-9).all()
+        markers = world.mocap_to_user(scenario.markers_true_mm.reshape(-1, 3))
+        assert (markers[:, 2] >= -h + MODEL.marker_diameter_mm / 2).all()

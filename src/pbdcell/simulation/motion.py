@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 PHASES = ("air", "rest", "x_line", "y_line", "seam", "transfer")
@@ -37,23 +38,27 @@ def resting(point_mm) -> TipFunction:
     return lambda t: np.broadcast_to(point, (len(t), 3)).copy()
 
 
-def _bump(tau: np.ndarray) -> np.ndarray:
-    """0 at both ends with zero slope, 1 in the middle."""
-    return 16.0 * tau**2 * (1.0 - tau) ** 2
-
-
 def _minimum_jerk(tau: np.ndarray) -> np.ndarray:
     return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
 
 
-def through_air(start_mm, end_mm, duration_s: float, lift_mm: float) -> TipFunction:
-    """Minimum-jerk move from start to end, arched up by `lift_mm` along user +Z."""
-    start, end = np.asarray(start_mm, float), np.asarray(end_mm, float)
-    up = np.array([0.0, 0.0, 1.0])
+def through_air(waypoints_mm, duration_s: float) -> TipFunction:
+    """A smooth move through the air along a spline through `waypoints_mm` (start first,
+    end last), minimum-jerk in time: at rest at both ends, no stop at the waypoints."""
+    points = np.asarray(waypoints_mm, dtype=float)
+    chords = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    knots = np.concatenate([[0.0], np.cumsum(chords)])
+    if knots[-1] == 0.0:
+        return resting(points[0])
+    knots /= knots[-1]
+    keep = np.concatenate([[True], np.diff(knots) > 0])  # drop repeated points
+    spline = CubicSpline(knots[keep], points[keep], bc_type="natural") if keep.sum() > 2 else None
 
     def tip(t: np.ndarray) -> np.ndarray:
-        tau = np.clip(t / duration_s, 0.0, 1.0)
-        return start + np.outer(_minimum_jerk(tau), end - start) + np.outer(_bump(tau), lift_mm * up)
+        u = _minimum_jerk(np.clip(t / duration_s, 0.0, 1.0))
+        if spline is None:
+            return points[0] + np.outer(u, points[-1] - points[0])
+        return spline(u)
 
     return tip
 

@@ -42,12 +42,18 @@ def hand_attitude(
 
 
 def lying_attitude(model: PointerModel, *, azimuth_deg: float) -> Rotation:
-    """R_user_from_pointer for the pointer put down flat on the table, plate up."""
+    """R_user_from_pointer for the pointer put down on the table, marker plate flat and up,
+    the shaft (projected on the plate) towards `azimuth_deg`."""
+    centred = model.markers_mm - model.markers_mm.mean(axis=0)
+    normal = np.linalg.svd(centred)[2][2]
+    normal = -normal if normal[2] < 0 else normal
+    shaft = model.markers_mm.mean(axis=0) - model.tip_mm
+    along = _unit(shaft - (shaft @ normal) * normal)
+    pointer_axes = np.column_stack([along, normal, np.cross(along, normal)])
     azimuth = np.radians(azimuth_deg)
-    shaft = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
+    heading = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
     up = np.array([0.0, 0.0, 1.0])
-    target = np.column_stack([shaft, up, np.cross(shaft, up)])
-    return Rotation.from_matrix(target @ _pointer_basis(model).T)
+    return Rotation.from_matrix(np.column_stack([heading, up, np.cross(heading, up)]) @ pointer_axes.T)
 
 
 def hand_drift(times_s: np.ndarray, rng: np.random.Generator, amplitude_deg: float) -> Rotation:

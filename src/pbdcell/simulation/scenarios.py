@@ -61,12 +61,19 @@ class _Operator:
         varied = {k: v + self.rng.uniform(-jitter[k], jitter[k]) for k, v in pose.items()}
         return hand_attitude(self.model, self.world, **varied)
 
-    def move(self, phase: str, to_tip_mm, attitude: Rotation, *, lift_mm: float = 60.0, speed_mm_s=250.0):
+    def move(self, phase: str, to_tip_mm, attitude: Rotation, *, via=(), clearance_mm: float = 50.0,
+             speed_mm_s: float = 250.0) -> None:
+        """Lift off, fly through `via` (user mm), come down onto `to_tip_mm` from above."""
         to_tip = np.asarray(to_tip_mm, float)
-        duration = max(0.6, float(np.linalg.norm(to_tip - self.tip)) / speed_mm_s + self.rng.uniform(0.2, 0.6))
-        tip = through_air(self.tip, to_tip, duration, lift_mm)
-        self.segments.append(Segment(phase, duration, tip, self.attitude, attitude))
-        self.tip, self.attitude = to_tip, attitude
+        up = np.array([0.0, 0.0, clearance_mm])
+        self._fly(phase, [self.tip, self.tip + up, *np.reshape(via, (-1, 3)), to_tip + up, to_tip], attitude,
+                  speed_mm_s)
+
+    def _fly(self, phase: str, waypoints, attitude: Rotation, speed_mm_s: float = 250.0) -> None:
+        route = float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum())
+        duration = max(0.6, route / speed_mm_s + self.rng.uniform(0.2, 0.6))
+        self.segments.append(Segment(phase, duration, through_air(waypoints, duration), self.attitude, attitude))
+        self.tip, self.attitude = np.asarray(waypoints[-1], float), attitude
 
     def rest(self, minimum_s: float = 0.5, extra_s: float = 0.6, *, drift: bool = True) -> None:
         duration = minimum_s + self.rng.uniform(0.0, extra_s)
@@ -79,16 +86,19 @@ class _Operator:
         self.segments.append(Segment(phase, duration, tip, self.attitude, self.attitude, seam_id))
         self.tip = tip(np.array([duration]))[0]
 
-    def approach(self, tip_user_mm, attitude: Rotation) -> None:
-        """In through the air from the operator's side, onto the work, then a rest."""
-        above = np.asarray(tip_user_mm, float) + [self.rng.uniform(-80, 80), -self.rng.uniform(150, 250), 200.0]
-        self.start(above, attitude)
-        self.move("air", tip_user_mm, attitude, lift_mm=30.0)
+    def approach(self, tip_user_mm, attitude: Rotation, *, side=(0.0, -1.0)) -> None:
+        """In through the air from `side` (a user XY direction), onto the work, then a rest."""
+        side = np.array([*side, 0.0])
+        across = np.array([-side[1], side[0], 0.0])
+        above = np.asarray(tip_user_mm, float) + self.rng.uniform(150, 250) * side + [0.0, 0.0, 200.0]
+        self.start(above + self.rng.uniform(-60, 60) * across, attitude)
+        self.move("air", tip_user_mm, attitude, clearance_mm=60.0)
         self.rest()
 
-    def leave(self) -> None:
-        away = self.tip + [self.rng.uniform(-60, 60), -self.rng.uniform(100, 200), 220.0]
-        self.move("air", away, self.attitude, lift_mm=20.0)
+    def leave(self, *, side=(0.0, -1.0)) -> None:
+        side = np.array([*side, 0.0])
+        away = self.tip + self.rng.uniform(100, 200) * side + [self.rng.uniform(-40, 40), 0.0, 220.0]
+        self._fly("air", [self.tip, self.tip + [0.0, 0.0, 60.0], away], self.attitude)
 
 
 def _setup(seed, world, model, noise):
@@ -117,6 +127,10 @@ def calibration(seed: int = 0, rate_hz: float = 120.0, *, world=None, model=None
     operator = _Operator(world, model, rng)
     # The shaft leans away from the cuboid: towards -Y on the X line, towards -X on the Y line.
     poses = {"x_line": {"tilt_deg": 25.0, "azimuth_deg": -100.0}, "y_line": {"tilt_deg": 25.0, "azimuth_deg": 200.0}}
+    # The hand stays outside the cuboid: it comes and goes on each edge's outer side and
+    # goes round the corner between the two edges.
+    outside = {"x_line": (0.0, -1.0), "y_line": (-1.0, 0.0)}
+    corner = [-70.0, -70.0, 40.0]
     order = ["x_line", "y_line"] if rng.random() < 0.5 else ["y_line", "x_line"]
     for n, line in enumerate(order):
         points_at, length = line_points(edges[line]["start_user_mm"], edges[line]["end_user_mm"])
@@ -124,13 +138,13 @@ def calibration(seed: int = 0, rate_hz: float = 120.0, *, world=None, model=None
         first = points_at(np.array([length if reverse else 0.0]))[0]
         attitude = operator.hold(**poses[line])
         if n == 0:
-            operator.approach(first, attitude)
+            operator.approach(first, attitude, side=outside[line])
         else:
-            operator.move("transfer", first, attitude, lift_mm=80.0)
+            operator.move("transfer", first, attitude, via=corner)
             operator.rest()
         operator.trace(line, points_at, length, reverse=reverse)
         operator.rest()
-    operator.leave()
+    operator.leave(side=outside[order[-1]])
     return render("calibration", operator.segments, seed=seed, rate_hz=rate_hz, world=world, model=model,
                   noise=noise, rng=rng, edges=edges)
 
@@ -146,7 +160,7 @@ def _demonstrate(operator: _Operator, seams: dict) -> None:
         if n == 0:
             operator.approach(path.start, attitude)
         else:
-            operator.move("transfer", path.start, attitude, lift_mm=70.0)
+            operator.move("transfer", path.start, attitude)
             operator.rest()
         operator.trace("seam", path.points_at, path.length, seam_id=seam_id)
         operator.rest()
