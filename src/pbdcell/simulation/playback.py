@@ -1,27 +1,19 @@
 """Scenarios as a stream of NatNet frame dicts plus ground truth, for `pbdcell sim` and capture's sim source.
 
-Positions go out in metres, as Motive sends them. The pointer's markers are labeled
-markers of rigid body 1 (model id 1), every other marker a point-cloud marker (model 0,
-flagged unlabeled), like Motive 2.x/3.x; the pointer itself is also rigid body 1 with its
-pivot at the tip.
+Frames are built by `pbdcell.simulation.messages.frame_message` (metres, as Motive sends
+them); the ground truth of each scenario by `pbdcell.simulation.truth.scenario_truth`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Iterator
 
-import numpy as np
-from scipy.spatial.transform import Rotation
-
 from pbdcell.simulation import scenarios
-from pbdcell.simulation.scenario import Scenario, SimFrame
+from pbdcell.simulation.messages import POINTER_RIGID_BODY_ID, frame_message
+from pbdcell.simulation.scenario import Scenario
+from pbdcell.simulation.truth import scenario_truth
 
 SCENARIOS = ("demo", *scenarios.SCENARIOS)
-POINTER_ID = 1
-MARKER_SIZE_M = 0.0095
-# Labeled-marker params: 0x04 model solved, 0x08 has model, 0x10 unlabeled.
-POINTER_MARKER_PARAMS = 0x04 | 0x08
-UNLABELED_PARAMS = 0x10
 
 
 @dataclass(frozen=True)
@@ -32,51 +24,6 @@ class Step:
     phase: str
     seam: str | None
     scenario_truth: dict | None  # the whole scenario's truth, on its first frame only
-
-
-def frame_dict(sim: SimFrame) -> dict:
-    """A FRAMEOFDATA message (without frame number and timestamps) from a simulated frame."""
-    markers_m = sim.markers_mm / 1000.0
-    pointer_rows = {row: i for i, row in enumerate(sim.pointer_rows) if row is not None}
-    labeled, unlabeled = [], []
-    for row, position in enumerate(markers_m.tolist()):
-        if row in pointer_rows:
-            marker_id = pointer_rows[row] + 1
-            labeled.append({"id": POINTER_ID << 16 | marker_id, "position": position, "size": MARKER_SIZE_M,
-                            "params": POINTER_MARKER_PARAMS, "residual": 0.0001})
-        else:
-            labeled.append({"id": 50000 + row, "position": position, "size": MARKER_SIZE_M,
-                            "params": UNLABELED_PARAMS, "residual": 0.0002})
-            unlabeled.append(position)
-    body = sim.rigid_body
-    if body.ok:
-        rigid = {"id": POINTER_ID, "position": (body.tip_mm / 1000.0).tolist(),
-                 "orientation": Rotation.from_matrix(body.R_mocap_from_pointer).as_quat().tolist(),
-                 "mean_error": body.residual_rms_mm / 1000.0, "tracking_valid": True}
-    else:
-        rigid = {"id": POINTER_ID, "position": [0.0, 0.0, 0.0], "orientation": [0.0, 0.0, 0.0, 1.0],
-                 "mean_error": 0.0, "tracking_valid": False}
-    pointer_set = [markers_m[row].tolist() for row in sim.pointer_rows if row is not None]
-    return {
-        "message": "FRAMEOFDATA",
-        "marker_sets": [{"name": "pointer", "markers": pointer_set}, {"name": "all", "markers": markers_m.tolist()}],
-        "unlabeled_markers": unlabeled,
-        "rigid_bodies": [rigid],
-        "labeled_markers": labeled,
-    }
-
-
-def truth_summary(scenario: Scenario) -> dict:
-    """The scenario's ground truth as plain JSON types."""
-    return {
-        "name": scenario.name, "seed": scenario.seed, "rate_hz": scenario.rate_hz,
-        "duration_s": scenario.duration_s, "world": scenario.world.to_dict(),
-        "tip_radius_mm": float(scenario.model.tip_radius_mm),
-        "phases": [p.to_dict() for p in scenario.phases],
-        "seams": {sid: {k: v for k, v in seam.items() if k != "path"} for sid, seam in scenario.seams.items()},
-        "edges": {k: {kk: np.asarray(vv).tolist() for kk, vv in v.items()} for k, v in scenario.edges.items()},
-        "noise": scenario.noise.to_dict(),
-    }
 
 
 def _scenarios(name: str, rate_hz: float, seed: int, loop: bool, faults: bool) -> Iterator[Scenario]:
@@ -112,9 +59,9 @@ class Playback:
         scenario, index = self._current, self._index
         self._index += 1
         sim = scenario.frame_at(index)
-        return Step(frame=None if sim.dropped else frame_dict(sim), scenario=scenario.name,
-                    tip_mm=sim.tip_mocap_mm.tolist(), phase=sim.phase, seam=sim.seam_id,
-                    scenario_truth=truth_summary(scenario) if index == 0 else None)
+        frame = None if sim.dropped else frame_message(sim, index, sim.time_s)
+        return Step(frame=frame, scenario=scenario.name, tip_mm=sim.tip_mocap_mm.tolist(), phase=sim.phase,
+                    seam=sim.seam_id, scenario_truth=scenario_truth(scenario) if index == 0 else None)
 
     def model_definitions(self) -> dict:
         """MODELDEF: the pointer as a rigid body (pivot at the tip) and its marker set."""
@@ -122,7 +69,7 @@ class Playback:
         markers_m = ((model.markers_mm - model.tip_mm) / 1000.0).tolist()
         return {"message": "MODELDEF", "descriptions": [
             {"type": "marker_set", "name": "pointer", "markers": [f"pointer_{i + 1}" for i in range(len(markers_m))]},
-            {"type": "rigid_body", "name": "pointer", "id": POINTER_ID, "parent_id": -1, "offset": [0.0, 0.0, 0.0],
+            {"type": "rigid_body", "name": "pointer", "id": POINTER_RIGID_BODY_ID, "parent_id": -1, "offset": [0.0, 0.0, 0.0],
              "markers": [{"position": p, "active_label": 0, "name": f"pointer_{i + 1}"}
                          for i, p in enumerate(markers_m)]},
         ]}
@@ -141,4 +88,4 @@ def frames(name: str, *, rate_hz: float = 120.0, seed: int = 0) -> Iterator[tupl
 def truth_document(name: str, rate_hz: float, seed: int) -> dict:
     if name == "demo":
         return {"playlist": list(scenarios.DEMO_ORDER), "note": "each lap uses new seeds; see the sim_scenario topic"}
-    return truth_summary(scenarios.make_scenario(name, seed, rate_hz))
+    return scenario_truth(scenarios.make_scenario(name, seed, rate_hz))
