@@ -33,10 +33,15 @@ class PointerModel:
     marker_noise_mm: np.ndarray | None = None  # (M,) per-marker sigma, if measured
     # Derived once, used on every frame by the tracker.
     distances_mm: np.ndarray = field(init=False, repr=False, compare=False)  # (M, M)
+    marker_centroid_mm: np.ndarray = field(init=False, repr=False, compare=False)  # (3,)
+    centred_markers_T: np.ndarray = field(init=False, repr=False, compare=False)  # (3, M)
 
     def __post_init__(self) -> None:
         diff = self.markers_mm[:, None, :] - self.markers_mm[None, :, :]
         object.__setattr__(self, "distances_mm", np.sqrt((diff**2).sum(axis=2)))
+        centroid = self.markers_mm.mean(axis=0)
+        object.__setattr__(self, "marker_centroid_mm", centroid)
+        object.__setattr__(self, "centred_markers_T", np.ascontiguousarray((self.markers_mm - centroid).T))
 
     @property
     def marker_count(self) -> int:

@@ -95,6 +95,27 @@ def _assignments(model_d: list[list[float]], dist: list[list[float]], tolerance:
     return extend(0.0, 0.0)
 
 
+def _triangles(model_d: list[list[float]], dist: list[list[float]], tolerance: float) -> list:
+    """`_assignments` for a three-marker model, unrolled (the common case, 120 Hz..1 kHz)."""
+    d01, d02, d12 = model_d[0][1], model_d[0][2], model_d[1][2]
+    n = len(dist)
+    found = []
+    for i in range(n):
+        row_i = dist[i]
+        for j in range(n):
+            e01 = abs(row_i[j] - d01)
+            if j == i or e01 > tolerance:
+                continue
+            row_j = dist[j]
+            for k in range(n):
+                if k == i or k == j:
+                    continue
+                e02, e12 = abs(row_i[k] - d02), abs(row_j[k] - d12)
+                if e02 <= tolerance and e12 <= tolerance:
+                    found.append(((i, j, k), e01 * e01 + e02 * e02 + e12 * e12, max(e01, e02, e12)))
+    return found
+
+
 def _distance_matrix(points: list[tuple[float, float, float]]) -> list[list[float]]:
     n = len(points)
     dist = [[0.0] * n for _ in range(n)]
@@ -113,8 +134,12 @@ def label_markers(
     assignments). Among several, the one with the least squared distance error wins.
     """
     dist = _distance_matrix(points)
+    model_d = model.distances_mm.tolist()
+    candidates = _triangles(model_d, dist, tolerance_mm) if len(model_d) == 3 else None
+    if candidates is None:
+        candidates = _assignments(model_d, dist, tolerance_mm)
     best, best_sq, best_worst, count = None, math.inf, math.nan, 0
-    for assignment, sq_sum, worst in _assignments(model.distances_mm.tolist(), dist, tolerance_mm):
+    for assignment, sq_sum, worst in candidates:
         count += 1
         if sq_sum < best_sq:
             best, best_sq, best_worst = assignment, sq_sum, worst
@@ -133,12 +158,17 @@ def model_distances_seen(model: PointerModel, points, tolerance_mm: float) -> in
 def fit_rigid(model_points: np.ndarray, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares rotation and translation with measured ~ R @ model + t (Kabsch, det +1)."""
     model_centre = model_points.mean(axis=0)
+    return _kabsch((model_points - model_centre).T, model_centre, measured)
+
+
+def _kabsch(centred_model_T: np.ndarray, model_centre: np.ndarray, measured: np.ndarray):
     measured_centre = measured.mean(axis=0)
-    h = (model_points - model_centre).T @ (measured - measured_centre)
-    u, _, vt = np.linalg.svd(h)
+    # the model is centred, so centring the measured points too would add nothing to H
+    u, _, vt = np.linalg.svd(centred_model_T @ measured)
     rotation = vt.T @ u.T
-    if np.linalg.det(rotation) < 0:  # the best orthogonal fit is a reflection: flip
-        vt[2] = -vt[2]
+    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
+        vt[2] = -vt[2]  # the best orthogonal fit is a reflection: flip to a rotation
         rotation = vt.T @ u.T
     return rotation, measured_centre - rotation @ model_centre
 
@@ -169,7 +199,7 @@ def track(
             f"({seen} of its {pairs} marker distances seen: a marker hidden, or not the pointer)"
         )
     measured = np.array([points[k] for k in best])
-    rotation, translation = fit_rigid(model.markers_mm, measured)
+    rotation, translation = _kabsch(model.centred_markers_T, model.marker_centroid_mm, measured)
     misfit = measured - (model.markers_mm @ rotation.T + translation)
     residual = float(math.sqrt((misfit * misfit).sum() / needed))
     limit = tolerance_mm if max_residual_mm is None else max_residual_mm
