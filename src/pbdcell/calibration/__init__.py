@@ -9,7 +9,9 @@ from .corner_model import FREE, PERPENDICULAR, cramer_rao_bound, fisher_informat
 from .errors import CalibrationError
 from .fit import METHODS, EdgeDiagnostics, FitDiagnostics, UserFrameFit, fit_user_frame
 from .frame_file import FRAME_SCHEMA, FRAME_VERSION, FrameFileError, frame_to_json, load_frame
+from .traces import TraceFormatError, parse_trace_csv
 from .uncertainty import FrameUncertainty, ball_corner_user
+from .verify import verify_edge
 
 __all__ = [
     "FREE",
@@ -22,6 +24,7 @@ __all__ = [
     "FitDiagnostics",
     "FrameFileError",
     "FrameUncertainty",
+    "TraceFormatError",
     "UserFrameFit",
     "ball_corner_user",
     "cramer_rao_bound",
@@ -29,4 +32,6 @@ __all__ = [
     "fit_user_frame",
     "frame_to_json",
     "load_frame",
+    "parse_trace_csv",
+    "verify_edge",
 ]

@@ -15,6 +15,7 @@ import numpy as np
 from . import corner_model
 from .corner_model import FREE, PERPENDICULAR
 from .errors import CalibrationError
+from .frame_file import frame_to_json
 from .edges import EdgeOptions, PreparedEdge, prepare_edge
 from .lines import closest_approach
 from .paper import orient_away_from, sequential_fit
@@ -105,8 +106,6 @@ class UserFrameFit:
 
     def to_json(self) -> dict:
         """The frame-file document (docs/calibration.md), plain JSON types only."""
-        from .frame_file import frame_to_json
-
         return frame_to_json(self)
 
 
