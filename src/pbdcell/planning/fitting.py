@@ -29,6 +29,10 @@ Primitive = Line | Arc
 MAX_ARC_RADIUS_MM = 1e5
 
 
+# How much farther than the line an arc from the same start must reach to be chosen.
+ARC_PREFERENCE = 1.25
+
+
 class FittingError(PbdError):
     """A path or tolerance the fitter cannot work with."""
 
@@ -116,25 +120,25 @@ def _arc_fits(points: np.ndarray, tolerance_mm: float, max_sweep_rad: float) -> 
     return arc
 
 
-def _farthest(fits, first: int, last: int) -> tuple[int, object]:
-    """Largest end index j in (first, last] for which fits(first, j) gives a primitive.
+def _farthest(fits, first: int, lowest: int, last: int) -> tuple[int, object]:
+    """Largest end j in [lowest, last] for which fits(first, j) gives a primitive.
 
-    Galloping then bisection: O(log n) trials. Whether a primitive fits is nearly, not
-    strictly, monotone in j, so the result is a good end, not always the farthest.
+    Galloping from `lowest`, then bisection: O(log n) trials. Whether a primitive fits
+    is nearly, not strictly, monotone in j, so the result is a good end, not always
+    the farthest. (first, None) when even `lowest` does not fit.
     """
     best_j, best = first, None
-    step = 8
-    low, high = first, None
-    while high is None:
-        j = min(first + step, last)
+    step, j, high = 8, lowest, None
+    while True:
         candidate = fits(first, j)
-        if candidate is not None:
-            best_j, best, low = j, candidate, j
-            if j == last:
-                return best_j, best
-            step *= 2
-        else:
+        if candidate is None:
             high = j
+            break
+        best_j, best = j, candidate
+        if j == last:
+            return best_j, best
+        j, step = min(j + step, last), step * 2
+    low = best_j if best is not None else lowest - 1
     while high - low > 1:
         j = (low + high) // 2
         candidate = fits(first, j)
@@ -150,8 +154,8 @@ def fit_lines_and_arcs(points, tolerance_mm: float, *, arcs: bool = True,
     """Greedy line + arc approximation of the polyline `points` (N, 3) within `tolerance_mm`.
 
     From the current start, grow a line and (if `arcs`) an arc as far as each stays
-    within the tolerance, keep the one that reaches farther (the line on ties), and
-    continue from its end.
+    within the tolerance, keep the arc if it is at least ARC_PREFERENCE times as long as
+    the line, else the line, and continue from its end.
     """
     points = _distinct(_check_input(points, tolerance_mm))
     if len(points) < 2:
@@ -170,10 +174,12 @@ def fit_lines_and_arcs(points, tolerance_mm: float, *, arcs: bool = True,
     last = len(points) - 1
     i = 0
     while i < last:
-        j, primitive = _farthest(line_fits, i, last)
+        j, primitive = _farthest(line_fits, i, i + 1, last)
         if arcs and j < last:
-            j_arc, arc = _farthest(arc_fits, i, last)
-            if arc is not None and j_arc > j:
+            # An arc is worth it only if it reaches clearly past the line: a flat arc
+            # that barely outreaches a line would only blur where the seam starts to curve.
+            j_arc, arc = _farthest(arc_fits, i, max(j + 1, i + 2), last)
+            if arc is not None and arc.length >= ARC_PREFERENCE * primitive.length:
                 j, primitive = j_arc, arc
         if primitive is None:  # only when j == i + 1 failed, which a line cannot
             raise FittingError(f"no primitive fits from vertex {i}")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pbdcell.planning.orientation import DEFAULT_ROLL_REFERENCE, USER_Z, torch_poses
-from pbdcell.seams import Arc, Line
+from pbdcell.seams import Arc, Line, SeamPath
 
 Primitive = Line | Arc
 
@@ -51,12 +51,17 @@ def _xyz(point) -> list[float]:
     return [round(float(v), 4) + 0.0 for v in point]
 
 
-def _end_tangent(primitive: Primitive) -> np.ndarray:
-    return primitive.tangents_at(np.array([primitive.length]))[0]
+def travel_directions(primitives: list[Primitive], half_span_mm: float = 5.0) -> np.ndarray:
+    """(K + 1, 3) directions of travel at the start and at the end of each primitive.
 
-
-def _start_tangent(primitive: Primitive) -> np.ndarray:
-    return primitive.tangents_at(np.array([0.0]))[0]
+    The chord of the programmed path from half_span before to half_span after each
+    point: the torch follows the seam's course, not the kink of one short primitive.
+    """
+    path = SeamPath(primitives)
+    vertices_s = np.concatenate([[0.0], np.cumsum([p.length for p in primitives])])
+    ahead = path.points_at(np.minimum(vertices_s + half_span_mm, path.length))
+    behind = path.points_at(np.maximum(vertices_s - half_span_mm, 0.0))
+    return ahead - behind
 
 
 def plan_moves(fits: list[SeamFit], settings: MoveSettings, tolerance_mm: float) -> tuple[list[dict], list[dict]]:
@@ -83,8 +88,7 @@ def plan_moves(fits: list[SeamFit], settings: MoveSettings, tolerance_mm: float)
 
     for number, fit in enumerate(fits):
         start, end = fit.primitives[0].start, fit.primitives[-1].end
-        tangents = [_start_tangent(fit.primitives[0])] + [_end_tangent(p) for p in fit.primitives]
-        zyz, quat = pose(tangents)
+        zyz, quat = pose(travel_directions(fit.primitives))
         at_start = (zyz[0], quat[0])
         add("joint" if number == 0 else "linear", start + lift, at_start,
             settings.transfer_speed_mm_s, 0.0, False)

@@ -178,3 +178,22 @@ def thin_polyline(points: np.ndarray, min_spacing_mm: float) -> np.ndarray:
         else:
             kept.append(len(points) - 1)
     return points[kept]
+
+
+def collapse_ends(points: np.ndarray, radius_mm: float) -> np.ndarray:
+    """Replace the cluster at each end of a path (a rest, jittering in place) by its mean.
+
+    The leading points that stay within `radius_mm` of the first become one point,
+    their mean, and likewise at the end: a path then starts and ends at the best
+    estimate of where the tip rested, without a knot of tiny back-and-forth steps.
+    """
+    def leading_count(path: np.ndarray) -> int:
+        far = np.flatnonzero(np.linalg.norm(path - path[0], axis=1) > radius_mm)
+        return int(far[0]) if len(far) else len(path)
+
+    head = leading_count(points)
+    tail = leading_count(points[::-1])
+    if head + tail >= len(points):  # the whole path is one cluster
+        return points.mean(axis=0, keepdims=True)
+    return np.concatenate([points[:head].mean(axis=0, keepdims=True), points[head:len(points) - tail],
+                           points[len(points) - tail:].mean(axis=0, keepdims=True)])

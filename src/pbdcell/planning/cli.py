@@ -1,0 +1,129 @@
+"""`pbdcell plan`: a demonstration (CSV) and a user frame (JSON) in, a plan (JSON) out."""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from dataclasses import replace
+
+import numpy as np
+
+from pbdcell.errors import PbdError
+from pbdcell.planning.plan_schema import validate_plan
+from pbdcell.planning.planner import PlannerSettings, plan_demonstration
+
+
+class PlanInputError(PbdError):
+    """A tip CSV or frame file that cannot be read."""
+
+
+def read_tip_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
+    """Columns t,x,y,z (s, mm, mocap frame) after one header line."""
+    try:
+        with open(path, newline="") as file:
+            rows = list(csv.reader(file))
+    except OSError as error:
+        raise PlanInputError(f"cannot read the tip CSV {path}: {error.strerror}") from None
+    if not rows:
+        raise PlanInputError(f"{path} is empty: expected a header line t,x,y,z and one row per frame")
+    header = [name.strip().lower() for name in rows[0]]
+    if header[:4] != ["t", "x", "y", "z"]:
+        raise PlanInputError(f"{path}: the header must start t,x,y,z, got {','.join(rows[0])!r}")
+    values, line_numbers = [], []
+    for line_number, row in enumerate(rows[1:], start=2):
+        if not row or all(not cell.strip() for cell in row):
+            continue
+        try:
+            numbers = [float(cell) for cell in row[:4]]
+        except ValueError:
+            raise PlanInputError(f"{path}, line {line_number}: not four numbers: {','.join(row)!r}") from None
+        if len(numbers) < 4 or not all(math.isfinite(v) for v in numbers):
+            raise PlanInputError(f"{path}, line {line_number}: expected four finite numbers t,x,y,z, "
+                                 f"got {','.join(row)!r}")
+        values.append(numbers)
+        line_numbers.append(line_number)
+    if not values:
+        raise PlanInputError(f"{path} has a header but no frames")
+    data = np.array(values)
+    backwards = np.flatnonzero(np.diff(data[:, 0]) <= 0)
+    if len(backwards):
+        i = int(backwards[0])
+        raise PlanInputError(f"{path}, line {line_numbers[i + 1]}: times must increase, but t={data[i + 1, 0]!r} s "
+                             f"follows t={data[i, 0]!r} s")
+    return data[:, 0], data[:, 1:4]
+
+
+def read_frame(path: str) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """(origin, rotation, calibration id) from the calibrator's frame JSON."""
+    try:
+        with open(path) as file:
+            frame = json.load(file)
+    except OSError as error:
+        raise PlanInputError(f"cannot read the frame file {path}: {error.strerror}") from None
+    except json.JSONDecodeError as error:
+        raise PlanInputError(f"{path} is not JSON: {error}") from None
+    if not isinstance(frame, dict) or "origin" not in frame or "rotation" not in frame:
+        raise PlanInputError(f"{path}: a frame needs 'origin' [x, y, z] and 'rotation' (3x3, row-major)")
+    try:
+        origin = np.array(frame["origin"], dtype=float)
+        rotation = np.array(frame["rotation"], dtype=float)
+    except (TypeError, ValueError):
+        raise PlanInputError(f"{path}: 'origin' and 'rotation' must be numbers") from None
+    if origin.shape != (3,) or rotation.shape != (3, 3):
+        raise PlanInputError(f"{path}: 'origin' must have 3 numbers and 'rotation' 3 rows of 3, got shapes "
+                             f"{origin.shape} and {rotation.shape}")
+    calibration_id = frame.get("calibration_id", frame.get("id"))
+    return origin, rotation, None if calibration_id is None else str(calibration_id)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pbdcell plan", description="Turn a demonstration into a program plan "
+                                                                      "(format v1, docs/plan-format.md).")
+    parser.add_argument("--tip-csv", required=True, help="tip stream: header t,x,y,z then s, mm (mocap frame)")
+    parser.add_argument("--frame", required=True, help="user frame JSON: origin, rotation (p_mocap = o + R p_user)")
+    parser.add_argument("--out", required=True, help="where to write the plan JSON")
+    parser.add_argument("--tolerance", type=float, default=0.2, help="path approximation tolerance, mm (0.2)")
+    parser.add_argument("--weld-speed", type=float, help="mm/s (10)")
+    parser.add_argument("--safe-height", type=float, help="mm above the work for approach and retract (50)")
+    parser.add_argument("--work-angle", type=float, help="deg (90: square to the plate)")
+    parser.add_argument("--travel-angle", type=float, help="deg, positive = push (10)")
+    parser.add_argument("--lines-only", action="store_true", help="no circular moves")
+    parser.add_argument("--demonstration-id", help="recorded in the plan")
+    return parser
+
+
+def _settings(args: argparse.Namespace) -> PlannerSettings:
+    settings = PlannerSettings(tolerance_mm=args.tolerance, arcs=not args.lines_only)
+    overrides = {name: value for name, value in (("weld_speed_mm_s", args.weld_speed),
+                                                 ("safe_height_mm", args.safe_height),
+                                                 ("work_angle_deg", args.work_angle),
+                                                 ("travel_angle_deg", args.travel_angle)) if value is not None}
+    return replace(settings, moves=replace(settings.moves, **overrides))
+
+
+def main(argv: list[str]) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        t_s, tip_mocap_mm = read_tip_csv(args.tip_csv)
+        origin, rotation, calibration_id = read_frame(args.frame)
+        plan = plan_demonstration(t_s, tip_mocap_mm, origin, rotation, _settings(args),
+                                  demonstration_id=args.demonstration_id, calibration_id=calibration_id)
+        validate_plan(plan)
+        with open(args.out, "w") as file:
+            json.dump(plan, file, indent=1)
+            file.write("\n")
+    except PbdError as error:
+        print(f"pbdcell plan: {error}", file=sys.stderr)
+        return 1
+    except OSError as error:
+        print(f"pbdcell plan: cannot write {args.out}: {error.strerror}", file=sys.stderr)
+        return 1
+    for seam in plan["seams"]:
+        print(f"{seam['id']}: {seam['lines']} lines + {seam['arcs']} arcs, {seam['length_mm']:.1f} mm, "
+              f"max deviation {seam['max_deviation_mm']:.3f} mm")
+    for warning in plan["warnings"]:
+        print(f"warning: {warning}", file=sys.stderr)
+    print(f"{len(plan['moves'])} moves -> {args.out}")
+    return 0
