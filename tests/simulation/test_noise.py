@@ -57,3 +57,17 @@ def test_default_noise_uses_the_calibration_and_realistic_event_rates():
     assert 0 < noise.dropout_probability < 0.01
     assert noise.occlusion_rate_hz > 0 and noise.ghost_rate_hz > 0
     assert noise.noise_free().marker_sigma_camera_mm == (0.0, 0.0, 0.0)
+
+
+def test_noise_grows_with_the_distance_from_the_bar():
+    far = default_world(camera_distance_mm=2 * 1400.0)
+    noise = default_noise()  # sigmas that hold at ~1.4 m
+    scenario = dwell(0, duration_s=10.0, world=far, noise=noise)
+    sigma = tracked_tip_errors_camera(scenario).std(axis=0)
+    # lateral sigmas ~ distance, depth sigma ~ distance squared
+    ratio = 2800.0 / noise.reference_distance_mm * np.array([1.0, 1.0, 2800.0 / noise.reference_distance_mm])
+    rotation = dwell_R_camera_from_pointer(far, MODEL)
+    expected = predicted_tip_sigma_mm(MODEL, rotation, np.multiply(noise.marker_sigma_camera_mm, ratio),
+                                      np.multiply(noise.common_sigma_camera_mm, ratio))
+    np.testing.assert_allclose(sigma, expected, rtol=0.08)
+    assert sigma[2] > 3.5 * PUBLISHED_TIP_SIGMA_MM[2]

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from pbdcell.simulation.world import World
 from pbdcell.tracking.model import PointerModel
 from pbdcell.tracking.tre import tip_jacobian
 
@@ -35,6 +36,8 @@ class NoiseModel:
     ghost_mean_s: float = 0.05
     ghost_distance_mm: tuple[float, float] = (30.0, 250.0)  # from the pointer's markers
     other_markers: bool = True  # stream the other objects' markers too
+    reference_distance_mm: float = 1400.0  # the sigmas above hold at this distance from the bar
+    distance_scaling: bool = True  # lateral sigma ~ distance, depth sigma ~ distance^2
 
     def without_events(self) -> "NoiseModel":
         """The same noise with no occlusions, dropouts or ghosts."""
@@ -99,12 +102,20 @@ def predicted_tip_sigma_mm(
 
 
 def marker_noise_mm(
-    rng: np.random.Generator, shape: tuple[int, ...], noise: NoiseModel, R_mocap_from_camera: np.ndarray
+    rng: np.random.Generator, markers_mm: np.ndarray, noise: NoiseModel, world: World
 ) -> np.ndarray:
-    """Noise in mocap mm for markers of shape (frames, markers, 3), drawn in the camera frame."""
-    camera = rng.standard_normal(shape) * np.asarray(noise.marker_sigma_camera_mm)
-    common = rng.standard_normal((shape[0], 1, 3)) * np.asarray(noise.common_sigma_camera_mm)
-    return (camera + common) @ R_mocap_from_camera.T
+    """Noise in mocap mm for markers (frames, markers, 3), drawn in the camera frame.
+
+    Sigmas hold at `reference_distance_mm` from the bar; elsewhere the lateral ones grow
+    with the distance and the depth one with its square (stereo triangulation).
+    """
+    frames, count = markers_mm.shape[:2]
+    distance = np.linalg.norm(markers_mm - world.camera_position_mm, axis=2) / noise.reference_distance_mm
+    growth = np.stack([distance, distance, distance**2], axis=-1) if noise.distance_scaling else 1.0
+    camera = rng.standard_normal((frames, count, 3)) * np.asarray(noise.marker_sigma_camera_mm) * growth
+    common_growth = growth.mean(axis=1, keepdims=True) if noise.distance_scaling else 1.0
+    common = rng.standard_normal((frames, 1, 3)) * np.asarray(noise.common_sigma_camera_mm) * common_growth
+    return (camera + common) @ world.R_mocap_from_camera.T
 
 
 def event_spans(

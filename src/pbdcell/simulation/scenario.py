@@ -161,14 +161,14 @@ def render(
     lever = model.markers_mm - model.tip_mm  # tip to each marker, pointer frame
     markers_true = tip_mocap[:, None, :] + np.einsum("nij,mj->nmi", r_mocap, lever)
 
-    pointer = markers_true + marker_noise_mm(rng, markers_true.shape, noise, world.R_mocap_from_camera)
+    pointer = markers_true + marker_noise_mm(rng, markers_true, noise, world)
     for m in range(model.marker_count):
         for start, stop in event_spans(rng, frames, rate_hz, noise.occlusion_rate_hz, noise.occlusion_mean_s):
             pointer[start:stop, m] = np.nan
     others = world.other_markers_mm if noise.other_markers else np.zeros((0, 3))
     other_markers = np.broadcast_to(others, (frames, *others.shape)).copy()
     if len(others):
-        other_markers += marker_noise_mm(rng, other_markers.shape, noise, world.R_mocap_from_camera)
+        other_markers += marker_noise_mm(rng, other_markers, noise, world)
     ghosts = np.full((frames, MAX_GHOSTS, 3), np.nan)
     low, high = noise.ghost_distance_mm
     for slot in range(MAX_GHOSTS):

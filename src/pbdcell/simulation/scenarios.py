@@ -40,7 +40,12 @@ def default_noise(world: World | None = None, model: PointerModel | None = None)
     world = world or default_world()
     model = model or default_pointer_model()
     marker, common = calibrate_noise(model, dwell_R_camera_from_pointer(world, model))
-    return NoiseModel(marker_sigma_camera_mm=marker, common_sigma_camera_mm=common)
+    # the sigmas hold where the markers are when the pointer sits on the support
+    r_user = hand_attitude(model, world, **DWELL_ATTITUDE).as_matrix()
+    centroid_user = world.support_user_mm + r_user @ (model.marker_centroid_mm - model.tip_mm)
+    distance = np.linalg.norm(world.user_to_mocap(centroid_user) - world.camera_position_mm)
+    return NoiseModel(marker_sigma_camera_mm=marker, common_sigma_camera_mm=common,
+                      reference_distance_mm=float(distance))
 
 
 class _Operator:

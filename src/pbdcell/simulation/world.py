@@ -79,25 +79,27 @@ def camera_frame(position_mm, look_at_mm) -> np.ndarray:
 def default_world(
     *, camera_distance_mm: float = 1400.0, camera_inclination_deg: float = 36.0
 ) -> World:
-    """The reference cell: a 300 x 200 x 80 mm cuboid placed slightly off-square."""
-    work_centre = np.array([0.0, 0.0, 0.0])
-    down = np.radians(camera_inclination_deg)
-    camera = work_centre + camera_distance_mm * np.array([0.0, np.sin(down), np.cos(down)])
+    """The reference cell: a 300 x 200 x 80 mm cuboid placed slightly off-square, the bar
+    aimed at the isostatic support from `camera_distance_mm`, inclined as given."""
     cuboid = (300.0, 200.0, 80.0)
-    # A slightly irregular placement: 23.7 deg about the vertical, a table 0.4 deg off level.
-    # Columns: user X = mocap X, user Y = mocap -Z, user Z = mocap Y (up), then turned.
+    # Columns: user X = mocap X, user Y = mocap -Z, user Z = mocap Y (up), then turned
+    # 23.7 deg about the vertical on a table 0.4 deg off level.
     user_axes_level = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
     r_user = Rotation.from_euler("YXZ", [23.7, 0.35, -0.2], degrees=True) * Rotation.from_matrix(
         user_axes_level
     )
     origin = np.array([-112.37, cuboid[2] + 1.84, 61.93])
+    support_user = np.array([380.0, -140.0, -cuboid[2] + 12.0])
+    support = origin + r_user.apply(support_user)
+    down = np.radians(camera_inclination_deg)
+    camera = support + camera_distance_mm * np.array([0.0, np.sin(down), np.cos(down)])
     other = np.array([[-420.0, 5.0, -260.0], [-320.0, 5.0, -260.0], [-420.0, 5.0, -400.0], [-300.0, 30.0, -390.0]])
     return World(
         camera_position_mm=camera,
-        R_mocap_from_camera=camera_frame(camera, work_centre),
+        R_mocap_from_camera=camera_frame(camera, support),
         user_origin_mm=origin,
         R_mocap_from_user=r_user.as_matrix(),
         cuboid_mm=cuboid,
         other_markers_mm=other,
-        support_user_mm=np.array([380.0, -140.0, -cuboid[2] + 12.0]),
+        support_user_mm=support_user,
     )
