@@ -71,13 +71,36 @@ def local_polynomial(values: np.ndarray, weights: np.ndarray, window: int, order
                      deriv: int = 0) -> np.ndarray:
     """Savitzky-Golay that skips missing samples: at every grid point, the least-squares
     polynomial of `order` through the samples of weight 1 within `window`, evaluated
-    there (deriv 0) or its slope per sample (deriv 1). NaN where fewer than half the
-    window's samples are measured.
+    there (deriv 0) or its slope per sample (deriv 1).
 
     With every weight 1 this is exactly the Savitzky-Golay filter; with occluded
-    samples at weight 0 it fits through the gap instead of through guessed values. The
-    fits use running sums of powers of the offset (one correlation per moment), so the
-    cost is linear in the number of samples.
+    samples at weight 0 it fits through the gap instead of through guessed values. A
+    fit needs measurements over at least half its window; deeper inside an occlusion
+    the window is doubled (and the order raised by two, to follow the longer stretch
+    of curve) until it has them, at most `MAX_WIDENING` times; NaN beyond that.
+    """
+    out = np.full(values.shape, np.nan)
+    missing = np.ones(len(values), dtype=bool)
+    for widening in range(MAX_WIDENING + 1):
+        fitted = _local_polynomial_once(values, weights, window, order, deriv)
+        fill = missing & np.all(np.isfinite(fitted), axis=1)
+        out[fill] = fitted[fill]
+        missing &= ~fill
+        if not missing.any():
+            break
+        window, order = 2 * window + 1, order + 2
+    return out
+
+
+MAX_WIDENING = 2
+
+
+def _local_polynomial_once(values: np.ndarray, weights: np.ndarray, window: int, order: int,
+                           deriv: int) -> np.ndarray:
+    """One pass of `local_polynomial` with a fixed window.
+
+    The fits use running sums of powers of the offset (one correlation per moment), so
+    the cost is linear in the number of samples.
     """
     half = window // 2
     u = np.arange(-half, half + 1) / half      # offsets scaled to [-1, 1] for conditioning
@@ -87,8 +110,6 @@ def local_polynomial(values: np.ndarray, weights: np.ndarray, window: int, order
     moments = np.stack([correlate1d(w, u ** m, mode="constant") for m in range(2 * order + 1)], axis=1)
     normal = moments[:, np.add.outer(np.arange(order + 1), np.arange(order + 1))]   # (M, k, k)
     rhs = np.stack([correlate1d(y, u ** m, axis=0, mode="constant") for m in range(order + 1)], axis=1)
-    # A fit needs measurements over at least half its window (as at the end of a run);
-    # deeper inside an occlusion it would be an extrapolation of noise.
     enough = correlate1d(w, np.ones(window), mode="constant") >= max(order + 2, half + 1)
     out = np.full(values.shape, np.nan)
     if np.any(enough):

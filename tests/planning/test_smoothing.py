@@ -1,0 +1,78 @@
+"""Uniform grid, occlusion bridging, Savitzky-Golay with missing samples, noise estimate."""
+import numpy as np
+import pytest
+from scipy.signal import savgol_filter
+
+from pbdcell.planning.smoothing import (collapse_ends, local_polynomial, noise_sigma_mm, resample_uniform,
+                                        smoothed_positions, smoothing_gain, thin_polyline, velocities)
+
+RNG = np.random.default_rng(2)
+
+
+def circle(t, speed=30.0, radius=60.0):
+    angle = speed * t / radius
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros_like(t)])
+
+
+def test_local_polynomial_is_savitzky_golay_when_nothing_is_missing():
+    values = RNG.normal(size=(400, 3))
+    ours = local_polynomial(values, np.ones(400, bool), 61, 3)
+    np.testing.assert_allclose(ours[30:-30], savgol_filter(values, 61, 3, axis=0)[30:-30], atol=1e-12)
+    slope = local_polynomial(values, np.ones(400, bool), 25, 2, deriv=1)
+    np.testing.assert_allclose(slope[12:-12], savgol_filter(values, 25, 2, deriv=1, axis=0)[12:-12], atol=1e-12)
+
+
+def test_grid_marks_measured_samples_short_and_long_gaps():
+    t = np.arange(0, 4, 0.01)
+    p = circle(t)
+    p[(t > 1) & (t < 1.2)] = np.nan        # short: bridged
+    p[(t > 2) & (t < 3)] = np.nan          # long: a break
+    track = resample_uniform(t, p, max_gap_s=0.5)
+    assert track.dt_s == pytest.approx(0.01)
+    assert len(track.runs()) == 2
+    inside_short = (track.t_s > 1.01) & (track.t_s < 1.19)
+    assert not track.measured[inside_short].any() and np.all(track.run[inside_short] == 0)
+    assert np.all(track.run[(track.t_s > 2.01) & (track.t_s < 2.99)] == -1)
+    assert np.all(np.isnan(smoothed_positions(track, 0.5)[track.run < 0]))
+
+
+def test_a_short_occlusion_is_bridged_along_the_curve_not_the_chord():
+    t = np.arange(0, 6, 1 / 120)
+    truth = circle(t, speed=30, radius=30)
+    noisy = truth + RNG.normal(0, 0.05, truth.shape)
+    gap = (t > 3) & (t < 3.4)
+    noisy[gap] = np.nan
+    smooth = smoothed_positions(resample_uniform(t, noisy, 0.5), 0.5)
+    # A chord over that 12 mm gap on a 30 mm radius would miss the circle by up to 0.6 mm.
+    assert np.abs(np.linalg.norm(smooth[gap, :2], axis=1) - 30).max() < 0.1
+
+
+def test_smoothing_cuts_the_noise_by_its_gain_and_the_estimate_finds_the_noise():
+    t = np.arange(0, 20, 1 / 120)
+    truth = circle(t)
+    sigma = np.array([0.02, 0.05, 0.15])
+    track = resample_uniform(t, truth + RNG.normal(0, 1, truth.shape) * sigma, 0.5)
+    np.testing.assert_allclose(noise_sigma_mm(track), sigma, rtol=0.1)
+    error = (smoothed_positions(track, 0.5) - truth)[100:-100]
+    gain = smoothing_gain(0.5, track.dt_s)
+    assert 0.15 < gain < 0.25
+    np.testing.assert_allclose(error.std(axis=0), sigma * gain, rtol=0.15)
+    assert np.abs(error.mean(axis=0)).max() < 0.01
+
+
+def test_velocities_in_mm_per_s():
+    t = np.arange(0, 3, 1 / 120)
+    v = velocities(resample_uniform(t, circle(t, speed=30), 0.5), 0.2)
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1)[20:-20], 30, rtol=1e-3)
+
+
+def test_thin_and_collapse_ends():
+    rest = np.zeros((50, 3)) + RNG.normal(0, 0.02, (50, 3))
+    line = np.column_stack([np.linspace(0.5, 10, 100), np.zeros(100), np.zeros(100)])
+    path = collapse_ends(np.concatenate([rest, line, line[-1] + rest]), 0.1)
+    assert len(path) == 1 + 99 + 1  # the line's last point is where the end rest is
+    np.testing.assert_allclose(path[0], rest.mean(axis=0))
+    thinned = thin_polyline(path, 1.0)
+    steps = np.linalg.norm(np.diff(thinned, axis=0), axis=1)
+    assert steps[:-1].min() >= 1.0 and np.array_equal(thinned[-1], path[-1])
+    assert len(collapse_ends(rest, 0.5)) == 1
