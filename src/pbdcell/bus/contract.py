@@ -149,6 +149,31 @@ ACQUISITION = Schema(
     ),
 )
 
+RECORDING = Schema(
+    "pbdcell.planner.recording", 1, "The demonstration being recorded, while it is.",
+    (
+        Field("recording", "bool", "a demonstration is being recorded"),
+        Field("demonstration_id", "str", "its id", nullable=True),
+        Field("samples_stored", "int", "tip samples committed to storage (acknowledged)"),
+        Field("duration_s", "float", "recorded time so far"),
+        Field("calibration_id", "str", "the calibration in force", nullable=True),
+        Field("seam_open", "bool", "a seam was started from the UI and not yet stopped"),
+    ),
+)
+
+PLAN_ANNOUNCEMENT = Schema(
+    "pbdcell.planner.plan", 1, "A stored plan, announced when made (fetch it with the get_plan command).",
+    (
+        Field("plan_id", "str", "plan id (one per demonstration)"),
+        Field("plan_version", "int", "1, 2, ... one per re-planning"),
+        Field("demonstration_id", "str", "where it came from"),
+        Field("calibration_id", "str", "the user frame it is expressed in", nullable=True),
+        Field("moves", "int", "number of moves"),
+        Field("seams", "list", "the plan's seam summaries (docs/plan-format.md)"),
+        Field("warnings", "list", "planner warnings"),
+    ),
+)
+
 SIM_TRUTH = Schema(
     "pbdcell.sim.truth", 1, "Ground truth of the simulated Motive, per frame (simulation only).",
     (
@@ -199,6 +224,9 @@ TOPICS: dict[str, Topic] = {
                         "Latched: a query on the key returns the frame in force."),
     "calibration_acquisition": Topic("pbd/{cell}/calibrator/acquisition", ACQUISITION, "calibrator", "2 Hz",
                                      "Live acquisition feedback for the guided X/Y-line procedure."),
+    "recording": Topic("pbd/{cell}/planner/recording", RECORDING, "planner", "2 Hz", "Recording state."),
+    "plan_announcements": Topic("pbd/{cell}/planner/plans", PLAN_ANNOUNCEMENT, "planner", "per plan",
+                                "Latched: the newest plan."),
     "sim_truth": Topic("pbd/{cell}/sim/truth", SIM_TRUTH, "sim", "mocap rate", "Ground truth per frame."),
     "sim_scenario": Topic("pbd/{cell}/sim/scenario", SIM_SCENARIO, "sim", "at each scenario start",
                           "Ground truth of the scenario now playing."),

@@ -80,7 +80,7 @@ def stream(args: argparse.Namespace, stop: threading.Event, truth: TruthOut | No
     sent = 0
     try:
         while not stop.is_set() and (args.frames == 0 or sent < args.frames):
-            due = start + sent / args.rate_hz
+            due = start + sent / (args.rate_hz * args.speed)
             timeout = max(0.0, due - time.monotonic())
             ready, _, _ = select.select([command], [], [], timeout)
             if ready:
@@ -124,6 +124,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--scenario", default="demo", help=f"one of: {', '.join(playback.SCENARIOS)}")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rate-hz", type=float, default=120.0, help="frame rate (V120:Trio: 120)")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="real-time factor: 2 streams twice as fast (timestamps stay at the frame rate)")
     parser.add_argument("--natnet-version", default="3.0", help="NatNet version to stream, 2.5 to 4.2")
     parser.add_argument("--bind", default="127.0.0.1", help="the server's address")
     parser.add_argument("--command-port", type=int, default=natnet.DEFAULT_COMMAND_PORT)
