@@ -189,7 +189,7 @@ def test_ftp_run_of_the_s_seam(tmp_path):
                                           FTP_USER, FTP_PASSWORD, armed(), on_event=states.append, timeout_s=30)
         pen = sim.pen_trace()
     assert outcome == records.Done(count=len(plan["moves"]))
-    assert [s["state"] for s in states] == ["connected", "program_loaded", "done"]
+    assert [s["state"] for s in states] == ["connected", "program_loaded", *["executing"] * len(plan["moves"]), "done"]
     assert not (tmp_path / "s_seam.part").exists()
     assert s_seam_path().distance_to(pen).max() < 0.01
 
@@ -244,3 +244,22 @@ def test_trace_files(tmp_path):
     on = values[:, 4] == 1
     assert s_seam_path().distance_to(values[on, 1:4]).max() < 0.01
     assert np.all(np.diff(values[:, 0]) >= 0)
+
+
+def test_ftp_run_halts_when_the_interlock_drops(tmp_path):
+    plan = many_moves_plan(30)
+    executions = Executions()
+    interlock = armed()
+    outcome = {}
+    with SimController(tmp_path, min_move_s=0.02, on_event=executions) as sim:
+        reached = executions.when(3)
+        waiter = threading.Thread(target=lambda: outcome.update(result=ftp_client.run_plan_ftp(
+            encode_stream(plan_to_records(plan)), "zz", "127.0.0.1", sim.ftp_port, FTP_USER, FTP_PASSWORD,
+            interlock, timeout_s=30)))
+        waiter.start()
+        assert reached.wait(20)
+        interlock.declare_cell_clear(False)           # someone walks in
+        waiter.join(30)
+    assert isinstance(outcome["result"], records.Halted)
+    assert outcome["result"].reason == "stopped by command"
+    assert len(executions.seqs) < 30 and executions.seqs == list(range(1, len(executions.seqs) + 1))

@@ -1,9 +1,9 @@
 """FTP transfer of a plan file to the controller (stdlib ftplib), for the gateway.
 
 The plan is stored under a temporary name and then renamed to `<name>.pbd`, so the
-resident program never reads half a file. The controller's outcome is one record in
-`<name>.sts` (DONE or ERROR or HALTED), polled here. A stop is a `<name>.stop` file,
-which the resident program looks for between moves.
+resident program never reads half a file. The controller logs its records to
+`<name>.sts` (READY, ACK, PROGRESS..., then DONE, ERROR or HALTED), polled here. A stop
+is a `<name>.stop` file, which the resident program looks for between moves.
 """
 from __future__ import annotations
 
@@ -64,13 +64,15 @@ def upload_plan(plan_file: bytes, name: str, host: str, port: int, user: str, pa
         ftp.close()
 
 
-def _read_status(ftp: ftplib.FTP, name: str):
+def _read_status(ftp: ftplib.FTP, name: str) -> list:
+    """The complete records of `<name>.sts` so far (a line still being written is left out)."""
     buffer = io.BytesIO()
     try:
         ftp.retrbinary(f"RETR {name}{STATUS_SUFFIX}", buffer.write)
     except ftplib.error_perm:
-        return None   # not written yet
-    return records.decode(buffer.getvalue()) if buffer.getvalue().strip() else None
+        return []   # not written yet
+    complete = buffer.getvalue().rpartition(b"\n")[0]
+    return [records.decode(line) for line in complete.split(b"\n") if line.strip()]
 
 
 def request_stop(name: str, host: str, port: int, user: str, password: str, timeout_s: float = 10.0) -> None:
@@ -85,9 +87,12 @@ def request_stop(name: str, host: str, port: int, user: str, password: str, time
 
 def wait_for_outcome(name: str, host: str, port: int, user: str, password: str, interlock: Interlock,
                      on_event=None, poll_s: float = 0.1, timeout_s: float = 600.0) -> records.Record:
-    """Poll `<name>.sts` until the controller reports; stop the run if the interlock drops."""
+    """Poll `<name>.sts` until the controller's last record is final; stop the run if the interlock drops.
+
+    Emits `executing` for each move the controller reports executed.
+    """
     deadline = time.monotonic() + timeout_s
-    stop_sent = False
+    stop_sent, reported = False, 0
     while time.monotonic() < deadline:
         if not interlock.motion_permitted and not stop_sent:
             request_stop(name, host, port, user, password)
@@ -98,20 +103,27 @@ def wait_for_outcome(name: str, host: str, port: int, user: str, password: str, 
             time.sleep(poll_s)   # the controller may be restarting; it resumes the file itself
             continue
         try:
-            status = _read_status(ftp, name)
+            log = _read_status(ftp, name)
         except records.RecordError as error:
-            raise TransferError(f"controller status file is unreadable: {error}") from None
+            raise TransferError(f"controller status file {name}{STATUS_SUFFIX} is unreadable: {error}") from None
         except ftplib.all_errors:
-            status = None
+            log = []
         finally:
             ftp.close()
-        if isinstance(status, records.Done):
-            _emit(on_event, "done", count=status.count)
-            return status
-        if isinstance(status, (records.Error, records.Halted)):
-            _emit(on_event, "error" if isinstance(status, records.Error) else "halted", reason=status.reason,
-                  seq=getattr(status, "seq", getattr(status, "last_executed", 0)))
-            return status
+        for record in log:
+            if isinstance(record, records.Progress) and record.seq > reported:
+                reported = record.seq
+                _emit(on_event, "executing", executed=record.seq)
+        final = log[-1] if log else None
+        if isinstance(final, records.Done):
+            _emit(on_event, "done", count=final.count)
+            return final
+        if isinstance(final, records.Error):
+            _emit(on_event, "error", seq=final.seq, reason=final.reason)
+            return final
+        if isinstance(final, records.Halted):
+            _emit(on_event, "halted", last_executed=final.last_executed, reason=final.reason)
+            return final
         time.sleep(poll_s)
     raise TransferError(f"no outcome from the controller for {name}{PLAN_SUFFIX} within {timeout_s:g} s")
 

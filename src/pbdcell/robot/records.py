@@ -1,6 +1,7 @@
 """Plan records: the line format between the gateway and the resident PDL2 program.
 
-One record per line, ASCII decimal integers separated by single spaces, LF-terminated,
+One record per line, ASCII decimal integers separated by spaces, LF-terminated (readers
+accept any run of blanks, since PDL2's WRITE may pad numbers; writers use one space),
 so PDL2 can `READ` a line into INTEGER variables and verify the checksum with integer
 arithmetic only. Fixed point: lengths in micrometres, angles in millidegrees, speed in
 micrometres per second (the PDL2 unit m/s times 1e6). Spec: docs/plan-records.md.
@@ -234,7 +235,7 @@ def decode(line: bytes | str) -> Record:
     if len(text) > MAX_LINE_BYTES:
         raise RecordError(f"record longer than {MAX_LINE_BYTES} characters")
     try:
-        numbers = [int(token) for token in text.split(" ")]
+        numbers = [int(token) for token in text.split()]
     except ValueError:
         raise RecordError(f"record {text[:40]!r} is not space-separated decimal integers") from None
     if len(numbers) < 3:

@@ -2,7 +2,8 @@
 
 It behaves like the resident PDL2 programs of `pdl2/` (docs/pdl2.md): in FTP mode a
 plan file renamed to `*.pbd` in its root (the `UD:` equivalent) is checked as a whole
-and then executed, with the outcome written to `<name>.sts` as one record; in socket
+and then executed, every controller record (READY, ACK, PROGRESS, then DONE, ERROR or
+HALTED) appended to `<name>.sts`, and the plan file deleted at the end; in socket
 mode it speaks `stream_protocol` as the receiver. Every move is checked against the
 NS-16 model before it runs. Executed moves form the tool-centre path and the pen trace
 (where the torch was on), available through `trace()` and written by `write_trace`.
@@ -148,10 +149,9 @@ class SimController:
             thread.start()
             self._threads.append(thread)
         self._emit("started", ftp_port=self.ftp_port, tcp_port=self.tcp_port)
-        # Like the resident program after a restart: finish plan files that have no outcome yet.
+        # Like the resident program after a restart: a plan file still there has not finished.
         for plan_path in sorted(self.root.glob("*" + PLAN_SUFFIX)):
-            if not plan_path.with_suffix(STATUS_SUFFIX).exists():
-                self._plan_file_arrived(plan_path)
+            self._plan_file_arrived(plan_path)
         return self
 
     def stop(self) -> None:
@@ -224,23 +224,34 @@ class SimController:
         thread.start()
         self._threads.append(thread)
 
-    def _write_status(self, plan_path: Path, record) -> None:
+    def _status_writer(self, plan_path: Path):
+        """Append records to `<name>.sts`, as the resident program logs every controller record there."""
         status = plan_path.with_suffix(STATUS_SUFFIX)
-        temporary = status.with_suffix(".tmp")
-        temporary.write_bytes(records.encode(record))
-        os.replace(temporary, status)
+        status.write_bytes(b"")
+
+        def write(record) -> None:
+            with status.open("ab") as handle:
+                handle.write(records.encode(record))
+        return write
 
     def _run_plan_file(self, path: Path) -> None:
+        self._run_plan_file_once(path)
+        if not self._stopping.is_set():
+            path.unlink(missing_ok=True)   # like SYS_CALL('FD', ...) in pbd_file: the outcome is written
+
+    def _run_plan_file_once(self, path: Path) -> None:
+        write = self._status_writer(path)
         try:
             header, moves, _ = parse_plan_file(path.read_bytes())
         except (OSError, RecordError) as error:
             self._emit("error", mode="ftp", file=path.name, reason=str(error))
-            self._write_status(path, records.Error(seq=0, code=records.CODE_MALFORMED))
+            write(records.Error(seq=0, code=records.CODE_MALFORMED))
             return
         with self._motion_lock:
             self._emit("program_loaded", mode="ftp", file=path.name, count=header.count)
             if header.plan_tag != self.plan_tag:
                 self.plan_tag, self.last_executed = header.plan_tag, 0
+            write(records.Ready(last_executed=self.last_executed, plan_tag=header.plan_tag))
             first = True
             for move in moves:
                 if move.seq <= self.last_executed:
@@ -248,19 +259,20 @@ class SimController:
                 if self._stopping.is_set():
                     return
                 if path.with_suffix(STOP_SUFFIX).exists():
-                    self._write_status(path, records.Halted(last_executed=self.last_executed,
-                                                            code=records.CODE_STOPPED))
+                    write(records.Halted(last_executed=self.last_executed, code=records.CODE_STOPPED))
                     self._emit("halted", mode="ftp", reason="stopped by command", last_executed=self.last_executed)
                     return
+                write(records.Ack(seq=move.seq))
                 self._emit("executing", mode="ftp", seq=move.seq, count=header.count)
                 refusal = self._execute(move_dict(move), new_run=first)
                 first = False
                 if refusal is not None:
                     self._emit("error", mode="ftp", seq=move.seq, reason=str(refusal))
-                    self._write_status(path, records.Error(seq=move.seq, code=records.CODE_REACH))
+                    write(records.Error(seq=move.seq, code=records.CODE_REACH))
                     return
+                write(records.Progress(seq=move.seq))
                 self._emit("executed", mode="ftp", seq=move.seq, count=header.count)
-            self._write_status(path, records.Done(count=header.count))
+            write(records.Done(count=header.count))
             self._emit("done", mode="ftp", count=header.count)
 
     # ---- socket mode ------------------------------------------------------------------

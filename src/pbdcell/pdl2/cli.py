@@ -1,0 +1,78 @@
+"""`pbdcell pdl2 emit PLAN.json [-o FILE]` and `pbdcell pdl2 lint FILE...`."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pbdcell.pdl2.emit import EmitError, EmitOptions, emit_program
+from pbdcell.pdl2.lint import lint_source
+
+
+def _pos(text: str) -> tuple[float, ...]:
+    values = tuple(float(v) for v in text.split(","))
+    if len(values) != 6:
+        raise argparse.ArgumentTypeError("a POS is six numbers: x,y,z,a,e,r (mm, deg)")
+    return values
+
+
+def _emit(args) -> int:
+    try:
+        plan = json.loads(Path(args.plan).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        print(f"pbdcell pdl2 emit: cannot read {args.plan}: {error}", file=sys.stderr)
+        return 2
+    name = Path(args.output).stem if args.output else args.name
+    options = EmitOptions(name=name, torch_output=args.torch_output, user_frame_in_base=args.user_frame,
+                          tool_in_flange=args.tool, moves_per_page=args.moves_per_page,
+                          max_lines_per_file=args.max_lines)
+    try:
+        files = emit_program(plan, options)
+    except EmitError as error:
+        print(f"pbdcell pdl2 emit: {error}", file=sys.stderr)
+        return 1
+    if not args.output:
+        if len(files) > 1:
+            print(f"pbdcell pdl2 emit: the program needs {len(files)} files; give -o FILE", file=sys.stderr)
+            return 1
+        sys.stdout.write(next(iter(files.values())))
+        return 0
+    folder = Path(args.output).parent
+    for file_name, text in files.items():
+        (folder / file_name).write_text(text, encoding="ascii")
+        print(folder / file_name)
+    return 0
+
+
+def _lint(args) -> int:
+    found = 0
+    for path in args.files:
+        try:
+            source = Path(path).read_text(encoding="ascii")
+        except (OSError, UnicodeDecodeError) as error:
+            print(f"{path}:1:1: cannot read: {error}")
+            found += 1
+            continue
+        for problem in lint_source(source):
+            print(problem.format(path))
+            found += 1
+    return 1 if found else 0
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell pdl2", description="emit and lint PDL2 programs")
+    commands = parser.add_subparsers(dest="command", required=True)
+    emit = commands.add_parser("emit", help="write a self-contained PDL2 program for a plan")
+    emit.add_argument("plan", help="plan JSON (format v1)")
+    emit.add_argument("-o", "--output", help="main .pdl file; its stem is the program name (default: stdout)")
+    emit.add_argument("--name", default="pbd_plan", help="program name when writing to stdout")
+    emit.add_argument("--torch-output", type=int, default=21, help="$FDOUT index of the torch (default 21)")
+    emit.add_argument("--user-frame", type=_pos, default=None, help="set $UFRAME to x,y,z,a,e,r")
+    emit.add_argument("--tool", type=_pos, default=None, help="set $TOOL to x,y,z,a,e,r")
+    emit.add_argument("--moves-per-page", type=int, default=250)
+    emit.add_argument("--max-lines", type=int, default=2000, help="split into page programs above this")
+    lint = commands.add_parser("lint", help="check PDL2 files (file:line:col: message; exit 1 on problems)")
+    lint.add_argument("files", nargs="+")
+    args = parser.parse_args(argv)
+    return _emit(args) if args.command == "emit" else _lint(args)

@@ -1,0 +1,176 @@
+"""A plan (format v1) as a self-contained PDL2 program, for WinC5G/RoboShop users.
+
+The moves go inline as POS literals (mm, degrees ZYZ) into page routines of at most
+`moves_per_page` moves; when the program would pass `max_lines_per_file` lines
+(default 2000: the split RoboDK's 2017 C5G post-processor used, pdl2.md section 1.8;
+Comau's own limit is not public) the pages go into programs of their own that the
+main program imports. The torch output is switched by CONDITIONs attached to the
+moves (AT START of the first torch-on move of a run, AT END of the last), never by a
+statement between moves. Speeds: `$LIN_SPD` in m/s, `$FLY_DIST` in mm.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from pbdcell.errors import PbdError
+
+MAX_NAME_CHARS = 20          # leaves room for the "_p99" page suffix within the 31-character limit
+COND_ON, COND_OFF, COND_ON_OFF = 1, 2, 3
+
+
+class EmitError(PbdError):
+    """A plan that cannot be written as PDL2 (invalid plan, bad program name, bad option)."""
+
+
+@dataclass(frozen=True)
+class EmitOptions:
+    name: str = "pbd_plan"
+    torch_output: int = 21                   # $FDOUT index wired to the torch (cell-specific)
+    user_frame_in_base: tuple | None = None  # POS (x,y,z,a,e,r) for $UFRAME; None: keep the controller's
+    tool_in_flange: tuple | None = None      # POS for $TOOL; None: keep the controller's
+    moves_per_page: int = 250
+    max_lines_per_file: int = 2000
+
+
+def _number(value: float, decimals: int = 3) -> str:
+    text = f"{float(value):.{decimals}f}"
+    return "0.000" if text in ("-0.000",) else text
+
+
+def _pos(xyz, zyz) -> str:
+    return "POS(" + ", ".join(_number(v) for v in (*xyz, *zyz)) + ", '')"
+
+
+def _speed_m_s(speed_mm_s: float) -> str:
+    return f"{float(speed_mm_s) / 1000.0:.6f}".rstrip("0").rstrip(".") if speed_mm_s else "0"
+
+
+def _check(plan: dict, options: EmitOptions) -> None:
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", options.name) or len(options.name) > MAX_NAME_CHARS:
+        raise EmitError(f"program name {options.name!r} must be a letter then letters, digits or _, "
+                        f"at most {MAX_NAME_CHARS} characters")
+    if options.moves_per_page < 1 or options.max_lines_per_file < 100:
+        raise EmitError("moves_per_page must be >= 1 and max_lines_per_file >= 100")
+    try:
+        from pbdcell.planning import validate_plan
+    except ImportError:
+        validate_plan = None
+    if validate_plan is not None:
+        try:
+            validate_plan(plan)
+        except PbdError as error:
+            raise EmitError(f"not a valid plan: {error}") from None
+    for index, move in enumerate(plan.get("moves") or []):
+        numbers = [*move.get("to", []), *move.get("via", []), *move.get("orientation_zyz", []),
+                   move.get("speed", 0), move.get("blend", 0)]
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in numbers):
+            raise EmitError(f"move {index} has a non-finite or missing number")
+    if not plan.get("moves"):
+        raise EmitError("the plan has no moves")
+
+
+def _torch_condition(moves: list[dict], index: int) -> int | None:
+    move = moves[index]
+    if not move.get("process"):
+        return None
+    starts = index == 0 or not moves[index - 1].get("process")
+    ends = index == len(moves) - 1 or not moves[index + 1].get("process")
+    return COND_ON_OFF if starts and ends else COND_ON if starts else COND_OFF if ends else None
+
+
+def _flies(moves: list[dict], index: int) -> bool:
+    # Same rule as the resident program and the simulator: no fly where the torch switches.
+    return (float(moves[index].get("blend", 0)) > 0 and index + 1 < len(moves)
+            and bool(moves[index + 1].get("process")) == bool(moves[index].get("process")))
+
+
+def move_lines(moves: list[dict], index: int) -> list[str]:
+    """PDL2 lines of one move (indented for a routine body)."""
+    move = moves[index]
+    target = _pos(move["to"], move["orientation_zyz"])
+    fly = _flies(moves, index)
+    verb = "MOVEFLY" if fly else "MOVE"
+    lines = [f"  -- move {index}" + (f", seam {move['seam']}" if move.get("seam") is not None else "")]
+    if move["type"] == "circular":
+        lines.append(f"  vp_via := {_pos(move['via'], move['orientation_zyz'])}")
+        head = f"  {verb} CIRCULAR TO {target} VIA vp_via"
+    else:
+        head = f"  {verb} {move['type'].upper()} TO {target}"
+    with_items = []
+    if move["type"] != "joint":
+        with_items.append(f"$LIN_SPD = {_speed_m_s(move['speed'])}")
+    with_items.append(f"$FLY_DIST = {_number(move['blend'])}" if fly else "$TERM_TYPE = FINE")
+    condition = _torch_condition(moves, index)
+    lines.append(head + (" ADVANCE," if fly else ","))
+    lines.append("    WITH " + ", ".join(with_items) + ("," if condition else ""))
+    if condition:
+        lines.append(f"    WITH CONDITION[{condition}]")
+    lines.append("  ENDMOVE")
+    return lines
+
+
+def _condition_lines(output: int) -> list[str]:
+    on, off = f"$FDOUT[{output}] := TRUE", f"$FDOUT[{output}] := FALSE"
+    return ["  -- Torch switching attached to moves: exact at segment boundaries, also when flying.",
+            f"  CONDITION[{COND_ON}] :", f"    WHEN AT START DO {on}", "  ENDCONDITION",
+            f"  CONDITION[{COND_OFF}] :", f"    WHEN AT END DO {off}", "  ENDCONDITION",
+            f"  CONDITION[{COND_ON_OFF}] :", f"    WHEN AT START DO {on}", f"    WHEN AT END DO {off}",
+            "  ENDCONDITION"]
+
+
+def _page_routine(name: str, moves: list[dict], first: int, last: int, options: EmitOptions,
+                  exported_from: str | None) -> list[str]:
+    header = f"ROUTINE {name}" + (f" EXPORTED FROM {exported_from} GLOBAL" if exported_from else "")
+    lines = [header, "VAR", "  vp_via : POSITION", "BEGIN", *_condition_lines(options.torch_output)]
+    for index in range(first, last):
+        lines += move_lines(moves, index)
+    return lines + [f"END {name}", ""]
+
+
+def _setup_lines(options: EmitOptions) -> list[str]:
+    lines = []
+    if options.user_frame_in_base is not None:
+        lines.append(f"  $UFRAME := {_pos(options.user_frame_in_base[:3], options.user_frame_in_base[3:])}")
+    else:
+        lines.append("  -- $UFRAME: the user frame taught on the controller (calibrated cuboid) is used")
+    if options.tool_in_flange is not None:
+        lines.append(f"  $TOOL := {_pos(options.tool_in_flange[:3], options.tool_in_flange[3:])}")
+    else:
+        lines.append("  -- $TOOL: the torch tool set on the controller is used")
+    return lines + ["  $SPD_OPT := SPD_LIN", "  $ORNT_TYPE := RS_WORLD", "  $FLY_TYPE := FLY_CART",
+                    "  $FLY_TRAJ := FLY_TOL", "  $CNFG_CARE := FALSE", "  $TURN_CARE := TRUE",
+                    f"  $FDOUT[{options.torch_output}] := FALSE"]
+
+
+def emit_program(plan: dict, options: EmitOptions = EmitOptions()) -> dict[str, str]:
+    """File name -> PDL2 text: the main program first, then any page programs."""
+    _check(plan, options)
+    moves = plan["moves"]
+    pages = [(start, min(start + options.moves_per_page, len(moves)))
+             for start in range(0, len(moves), options.moves_per_page)]
+    name = options.name
+    page_names = [f"{name}_p{number}" for number in range(1, len(pages) + 1)]
+    demonstration = (plan.get("demonstration") or {}).get("id")
+    intro = [f"-- Generated by pbdcell pdl2 emit: {len(moves)} moves, demonstration {demonstration or 'unknown'}.",
+             "-- Units: POS in mm and degrees (ZYZ: Rz(a) Ry(e) Rz(r)), $LIN_SPD in m/s, $FLY_DIST in mm.",
+             "-- Positions are in the user frame $UFRAME; the TCP is $TOOL."]
+    inline = [line for (first, last), page in zip(pages, page_names)
+              for line in _page_routine(page, moves, first, last, options, None)]
+    main_head = [f"PROGRAM {name} &PA, HOLD, PROG_ARM = 1", *intro]
+    body = ["BEGIN", *_setup_lines(options), *(f"  {page}" for page in page_names),
+            f"  $FDOUT[{options.torch_output}] := FALSE", f"END {name}", ""]
+    if len(main_head) + len(inline) + len(body) <= options.max_lines_per_file:
+        return {f"{name}.pdl": "\n".join(main_head + inline + body)}
+    files = {}
+    imports = []
+    for (first, last), page in zip(pages, page_names):
+        routine = _page_routine(f"ru_{page}", moves, first, last, options, page)
+        files[f"{page}.pdl"] = "\n".join([f"PROGRAM {page} NOHOLD", f"-- Page of {name}: moves {first}..{last - 1}.",
+                                          *intro[1:], *routine, "BEGIN", f"END {page}", ""])
+        imports.append(f"ROUTINE ru_{page} EXPORTED FROM {page} GLOBAL")
+    body = ["BEGIN", *_setup_lines(options), *(f"  ru_{page}" for page in page_names),
+            f"  $FDOUT[{options.torch_output}] := FALSE", f"END {name}", ""]
+    main = "\n".join(main_head + imports + body)
+    return {f"{name}.pdl": main, **files}
