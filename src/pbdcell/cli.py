@@ -14,6 +14,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "up": ("pbdcell.devcell", "start router, simulators and services as local processes"),
     "router": ("pbdcell.bus.router", "run a Zenoh router (development and tests)"),
     "watch": ("pbdcell.bus.watch", "print live messages on a key expression"),
+    "health": ("pbdcell.bus.health", "exit 0 if a service's liveliness token is on the bus (healthchecks)"),
     "sim": ("pbdcell.simulation.motive_server", "simulated Motive: a NatNet server with a virtual operator"),
     "natnet": ("pbdcell.natnet.cli", "decode / encode NatNet packets"),
     "pointer": ("pbdcell.tracking.cli", "pointer model tools (pivot calibration)"),
