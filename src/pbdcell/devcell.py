@@ -40,6 +40,8 @@ def cell_children(args: argparse.Namespace) -> list[Child]:
         Child("capture", ["capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
                           "--interface", "127.0.0.1", *natnet]),
         Child("tracker", ["tracker"]),
+        Child("calibrator", ["calibrator", "--db-path", f"{args.state_dir}/calibrator.sqlite"]),
+        Child("planner", ["planner", "--db-path", f"{args.state_dir}/planner.sqlite"]),
     ]
 
 
@@ -132,6 +134,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--rate-hz", type=float, default=120.0)
     parser.add_argument("--cell", default=os.environ.get("PBD_CELL_ID", "cell1"))
     parser.add_argument("--log-dir", default="var/logs")
+    parser.add_argument("--state-dir", default="var/state", help="where the services keep their databases")
     parser.add_argument("--quiet", action="store_true", help="do not print tip poses")
     args = parser.parse_args(argv)
     env = {**os.environ, "PBD_CELL_ID": args.cell, "PBD_ZENOH_CONNECT": f"tcp/127.0.0.1:{args.router_port}"}
