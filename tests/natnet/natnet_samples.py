@@ -37,9 +37,7 @@ def _marker(rng, lay, residual: bool):
     m = {"model_id": rng.randrange(0, 50), "marker_id": rng.randrange(1, 60000),
          "position": _vec(rng, 3), "size": f32(rng.uniform(0.01, 0.03))}
     if lay.labeled_marker_params:
-        m["occluded"] = rng.random() < 0.2
-        m["point_cloud_solved"] = rng.random() < 0.5
-        m["has_model"] = True
+        m["params"] = rng.choice([0x02, 0x0A, 0x12, 0x0B, 0x04 | 0x08, 0x22])
     if residual:
         m["residual"] = f32(rng.uniform(0, 1e-3))
     return m

@@ -32,7 +32,8 @@ def assert_same_as_optirx(packet, version):
         same_bodies(t.rigid_bodies, o["rigid_bodies"])
     assert [(m.id, list(m.position), m.size, m.occluded, m.point_cloud_solved, m.model_solved)
             for m in theirs.labeled_markers] == [
-        (m["id"], m["position"], m["size"], m["occluded"], m["point_cloud_solved"], m["model_solved"])
+        (m["id"], m["position"], m["size"], *(natnet.marker_flags(m["params"])[flag] for flag in
+                                              ("occluded", "point_cloud_solved", "model_solved")))
         for m in ours["labeled_markers"]]
     assert theirs.latency == ours["latency"]
     assert theirs.timecode == (ours["timecode"], ours["timecode_subframe"])

@@ -42,10 +42,11 @@ def test_mocap_frame_values():
     assert first["position"] == approx([0.1272162, 1.5050275, -0.8858284], abs=1e-7)
     assert first["size"] == approx(0.02143982, rel=1e-6)
     assert first["residual"] == approx(0.0002074828, rel=1e-6)
-    assert first["point_cloud_solved"] and first["has_model"] and not first["unlabeled"]
+    flags = natnet.marker_flags(first["params"])
+    assert flags["point_cloud_solved"] and flags["has_model"] and not flags["unlabeled"]
     assert (last["model_id"], last["marker_id"], last["params"]) == (0, 50007, 18)
     assert last["position"] == approx([0.1708117, 1.5076591, -0.8402346], abs=1e-7)
-    assert last["unlabeled"] and not last["has_model"]
+    assert natnet.marker_flags(last["params"])["unlabeled"] and not natnet.marker_flags(last["params"])["has_model"]
     assert last["residual"] == approx(0.0005593782, rel=1e-6)
     assert (f["timecode"], f["timecode_subframe"]) == (0, 0)
     assert f["timestamp"] == 1356.1166666666666
@@ -69,8 +70,8 @@ def test_occluded_frame_values():
     assert rb["orientation"] == approx([-0.000334, -0.000148, 0.005249, -0.999986], abs=1e-6)
     markers = f["labeled_markers"]
     assert [(m["model_id"], m["marker_id"]) for m in markers] == [(7, 2), (7, 3), (7, 4), (7, 5)]
-    assert markers[0]["params"] == 11 and markers[0]["occluded"]
-    assert not any(m["occluded"] for m in markers[1:])
+    assert markers[0]["params"] == 11 and natnet.marker_flags(11)["occluded"]
+    assert not any(m["params"] & natnet.MARKER_OCCLUDED for m in markers[1:])
     assert f["timestamp"] == approx(8966.9, abs=1e-3)
     assert (f["camera_mid_exposure"], f["camera_data_received"], f["transmit_timestamp"]) == (
         8642283567331, 8642283582567, 8642283586925)
@@ -184,9 +185,10 @@ def test_capture_matches_sample_client(capture):
         assert want["rigid"][0] == str(rb["id"]) and want["rigid"][1] == two(rb["mean_error"])
         assert want["rigid"][2] == str(int(rb["tracking_valid"]))
         assert list(want["rigid"][3:]) == [two(v) for v in rb["position"] + rb["orientation"]]
+        flags = [natnet.marker_flags(m["params"]) for m in f["labeled_markers"]]
         assert want["labeled"] == [
-            (str(m["model_id"]), str(m["marker_id"]), str(int(m["occluded"])),
-             str(int(m["point_cloud_solved"])), str(int(m["model_solved"])), two(m["size"]),
-             *map(two, m["position"])) for m in f["labeled_markers"]]
+            (str(m["model_id"]), str(m["marker_id"]), str(int(fl["occluded"])),
+             str(int(fl["point_cloud_solved"])), str(int(fl["model_solved"])), two(m["size"]),
+             *map(two, m["position"])) for m, fl in zip(f["labeled_markers"], flags)]
         assert want["others"] == [tuple(map(two, p)) for p in f["unlabeled_markers"]]
         assert want["timestamp"] == two(f["timestamp"])

@@ -9,6 +9,11 @@ NatNetError (a PbdError). The pcap/pcapng reader and writer are in pbdcell.natne
 """
 from .codec import decode, encode, peek_message_id
 from .errors import NatNetError
+from .frame import (
+    FRAME_RECORDING, FRAME_TRACKED_MODELS_CHANGED, MARKER_ACTIVE, MARKER_HAS_MODEL,
+    MARKER_MODEL_SOLVED, MARKER_OCCLUDED, MARKER_POINT_CLOUD_SOLVED, MARKER_UNLABELED,
+    RIGID_BODY_TRACKING_VALID, marker_flags,
+)
 from .messages import (
     DEFAULT_COMMAND_PORT, DEFAULT_DATA_PORT, DEFAULT_MULTICAST_ADDRESS, MESSAGE_IDS, MESSAGE_NAMES,
     NAT_CONNECT, NAT_DISCONNECT, NAT_DISCONNECTBYTIMEOUT, NAT_DISCOVERY, NAT_ECHOREQUEST,
@@ -19,7 +24,10 @@ from .messages import (
 from .versions import parse_version
 
 __all__ = [
-    "decode", "encode", "peek_message_id", "parse_version", "NatNetError",
+    "decode", "encode", "peek_message_id", "parse_version", "marker_flags", "NatNetError",
+    "MARKER_OCCLUDED", "MARKER_POINT_CLOUD_SOLVED", "MARKER_MODEL_SOLVED", "MARKER_HAS_MODEL",
+    "MARKER_UNLABELED", "MARKER_ACTIVE", "RIGID_BODY_TRACKING_VALID", "FRAME_RECORDING",
+    "FRAME_TRACKED_MODELS_CHANGED",
     "MESSAGE_IDS", "MESSAGE_NAMES", "DEFAULT_COMMAND_PORT", "DEFAULT_DATA_PORT",
     "DEFAULT_MULTICAST_ADDRESS", "NAT_CONNECT", "NAT_SERVERINFO", "NAT_REQUEST", "NAT_RESPONSE",
     "NAT_REQUEST_MODELDEF", "NAT_MODELDEF", "NAT_REQUEST_FRAMEOFDATA", "NAT_FRAMEOFDATA",

@@ -9,7 +9,7 @@ import struct
 
 from . import commands, frame, modeldef, sender
 from .errors import NatNetError
-from .messages import MESSAGE_IDS, MESSAGE_NAMES
+from .messages import MESSAGE_IDS, MESSAGE_NAMES, NAT_FRAMEOFDATA
 from .versions import layout
 from .wire import HEADER
 
@@ -29,11 +29,13 @@ def decode(data: bytes, version=(3, 0)) -> dict:
     `version` is the server's NatNet version (major, minor), from its SERVERINFO; it
     selects the layout of FRAMEOFDATA and MODELDEF. Raises NatNetError and nothing else.
     """
-    if not isinstance(data, (bytes, bytearray, memoryview)):
-        raise NatNetError(f"a packet must be bytes, got {type(data).__name__}")
-    data = bytes(data)
-    message_id = peek_message_id(data)
-    (length,) = struct.unpack_from("<H", data, 2)
+    if type(data) is not bytes:
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise NatNetError(f"a packet must be bytes, got {type(data).__name__}")
+        data = bytes(data)
+    if len(data) < HEADER.size:
+        raise NatNetError(f"a NatNet packet has a 4-byte header; got {len(data)} bytes")
+    message_id, length = HEADER.unpack_from(data)
     name = MESSAGE_NAMES.get(message_id)
     if name is None:
         raise NatNetError(f"unknown NatNet message id {message_id}")
@@ -50,7 +52,10 @@ def decode(data: bytes, version=(3, 0)) -> dict:
             raise NatNetError(f"{name} header declares {length} payload bytes but the packet "
                               f"carries {len(data) - HEADER.size}")
     try:
-        message = _decode_payload(name, data, end, lay)
+        if message_id == NAT_FRAMEOFDATA:  # the hot path: skip the dispatch
+            message = frame.decode_frame(data, HEADER.size, end, lay)
+        else:
+            message = _decode_payload(name, data, end, lay)
     except struct.error:
         raise NatNetError(f"{name} is truncated (NatNet {lay.version[0]}.{lay.version[1]}, "
                           f"{length}-byte payload)") from None

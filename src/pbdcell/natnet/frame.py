@@ -18,19 +18,32 @@ from .wire import I32, VEC3, check_count, cstring, read_cstring
 
 RB_RECORD = Struct("<i3f4ffH")       # 3.0+ rigid body, also the 4.1 asset rigid body (38 B)
 RB_HEAD = Struct("<i3f4f")           # id, position, orientation (32 B)
+RB_HEAD_COUNT = Struct("<i3f4fi")    # 2.x: the same and the marker count (36 B)
 RB_TAIL_26 = Struct("<fH")           # 2.6-2.x: mean error, params
 RB_TAIL_25 = Struct("<f")            # 2.5: mean error
 LM_30 = Struct("<i4fHf")             # 3.0+ labeled marker, also the 4.1 asset marker (26 B)
 LM_26 = Struct("<i4fH")
 LM_25 = Struct("<i4f")
-ID_COUNT = Struct("<ii")
+ID_COUNT = I32x2 = Struct("<ii")
 
 SECTIONS = ("marker_sets", "unlabeled_markers", "rigid_bodies", "skeletons", "assets",
             "labeled_markers", "force_plates", "devices")
-RIGID_BODY_FLAGS = (("tracking_valid", 0x01),)
-MARKER_FLAGS = (("occluded", 0x01), ("point_cloud_solved", 0x02), ("model_solved", 0x04),
-                ("has_model", 0x08), ("unlabeled", 0x10), ("active", 0x20))
-FRAME_FLAGS = (("recording", 0x01), ("tracked_models_changed", 0x02))
+# params bits (NatNetTypes.h). Decoded markers carry the raw `params` only (naming six
+# flags per marker would cost more than the rest of the marker); marker_flags() names them.
+MARKER_OCCLUDED, MARKER_POINT_CLOUD_SOLVED, MARKER_MODEL_SOLVED = 0x01, 0x02, 0x04
+MARKER_HAS_MODEL, MARKER_UNLABELED, MARKER_ACTIVE = 0x08, 0x10, 0x20    # 3.0+
+RIGID_BODY_TRACKING_VALID = 0x01
+FRAME_RECORDING, FRAME_TRACKED_MODELS_CHANGED = 0x01, 0x02
+RIGID_BODY_FLAGS = (("tracking_valid", RIGID_BODY_TRACKING_VALID),)
+MARKER_FLAGS = (("occluded", MARKER_OCCLUDED), ("point_cloud_solved", MARKER_POINT_CLOUD_SOLVED),
+                ("model_solved", MARKER_MODEL_SOLVED), ("has_model", MARKER_HAS_MODEL),
+                ("unlabeled", MARKER_UNLABELED), ("active", MARKER_ACTIVE))
+FRAME_FLAGS = (("recording", FRAME_RECORDING), ("tracked_models_changed", FRAME_TRACKED_MODELS_CHANGED))
+
+
+def marker_flags(params: int | None) -> dict[str, bool | None]:
+    """The named bits of a labeled (or asset) marker's params; all None where params is None."""
+    return {flag: None if params is None else bool(params & bit) for flag, bit in MARKER_FLAGS}
 _ENCODE_ERRORS = (struct.error, TypeError, ValueError, OverflowError, AttributeError, KeyError,
                   IndexError)
 
@@ -55,8 +68,7 @@ def suffix_struct(lay: Layout) -> tuple[Struct, tuple[str, ...]]:
     if lay.frame_params:
         fmt += "H"
         names.append("params")
-    fmt += "i"
-    names.append("end_of_data")
+    fmt += "i"  # the end-of-data tag, unnamed: checked, never stored
     return Struct(fmt), tuple(names)
 
 
@@ -68,64 +80,77 @@ SUFFIX_FIELDS = ("latency", "timecode", "timecode_subframe", "timestamp", "camer
 # ---------------------------------------------------------------- decoding
 
 def _rigid_bodies(data, mv, off, end, n, lay, what):
+    if not lay.rigid_body_markers:
+        if n < 0 or 38 * n > end - off:
+            check_count(n, 38, off, end, what)
+        stop = off + 38 * n
+        return [{"id": id_, "position": [x, y, z], "orientation": [qx, qy, qz, qw],
+                 "mean_error": err, "params": params, "tracking_valid": bool(params & 1),
+                 "markers": [], "marker_ids": [], "marker_sizes": []}
+                for id_, x, y, z, qx, qy, qz, qw, err, params in RB_RECORD.iter_unpack(mv[off:stop])], stop
+    with_params = lay.rigid_body_params
+    tail_size = 6 if with_params else 4
+    if n < 0 or (36 + tail_size) * n > end - off:
+        check_count(n, 36 + tail_size, off, end, what)
+    blocks = _MARKER_BLOCKS_WITH_PARAMS if with_params else _MARKER_BLOCKS_WITHOUT_PARAMS
     bodies = []
     append = bodies.append
-    if not lay.rigid_body_markers:
-        check_count(n, 38, off, end, what)
-        stop = off + 38 * n
-        for id_, x, y, z, qx, qy, qz, qw, err, params in RB_RECORD.iter_unpack(mv[off:stop]):
-            append({"id": id_, "position": [x, y, z], "orientation": [qx, qy, qz, qw],
-                    "mean_error": err, "params": params, "tracking_valid": bool(params & 1),
-                    "markers": [], "marker_ids": [], "marker_sizes": []})
-        return bodies, stop
-    tail = RB_TAIL_26 if lay.rigid_body_params else RB_TAIL_25
-    check_count(n, 36 + tail.size, off, end, what)
     for _ in range(n):
-        id_, x, y, z, qx, qy, qz, qw = RB_HEAD.unpack_from(data, off)
-        (m,) = I32.unpack_from(data, off + 32)
+        id_, x, y, z, qx, qy, qz, qw, m = RB_HEAD_COUNT.unpack_from(data, off)
         off += 36
-        check_count(m, 20, off, end, f"{what}: rigid body {id_} markers")
-        markers = [list(p) for p in VEC3.iter_unpack(mv[off:off + 12 * m])]
-        off += 12 * m
-        ids = list(struct.unpack_from(f"<{m}i", data, off))
-        sizes = list(struct.unpack_from(f"<{m}f", data, off + 4 * m))
-        off += 8 * m
-        if tail is RB_TAIL_26:
-            err, params = tail.unpack_from(data, off)
-            valid = bool(params & 1)
+        if m < 0 or 20 * m > end - off:  # (the message is built only on failure: hot loop)
+            check_count(m, 20, off, end, f"{what}: rigid body {id_} markers")
+        # one unpack for the marker block and the tail: positions, ids, sizes, error[, params]
+        block = blocks.get(m) or _marker_block(m, with_params)
+        values = block.unpack_from(data, off)
+        off += block.size
+        m3 = 3 * m
+        if with_params:
+            params = values[-1]
+            err, valid = values[-2], bool(params & 1)
         else:
-            (err,), params, valid = tail.unpack_from(data, off), None, None
-        off += tail.size
+            err, params, valid = values[-1], None, None
         append({"id": id_, "position": [x, y, z], "orientation": [qx, qy, qz, qw],
                 "mean_error": err, "params": params, "tracking_valid": valid,
-                "markers": markers, "marker_ids": ids, "marker_sizes": sizes})
+                "markers": [[values[i], values[i + 1], values[i + 2]] for i in range(0, m3, 3)],
+                "marker_ids": list(values[m3:m3 + m]), "marker_sizes": list(values[m3 + m:m3 + 2 * m])})
     return bodies, off
 
 
-def _markers_with_flags(records):
-    """Labeled (or asset) markers from (id, x, y, z, size, params, residual) records."""
-    return [{"id": id_, "model_id": id_ >> 16, "marker_id": id_ & 0xFFFF, "position": [x, y, z],
-             "size": size, "params": params, "residual": residual,
-             "occluded": bool(params & 0x01), "point_cloud_solved": bool(params & 0x02),
-             "model_solved": bool(params & 0x04), "has_model": bool(params & 0x08),
-             "unlabeled": bool(params & 0x10), "active": bool(params & 0x20)}
-            for id_, x, y, z, size, params, residual in records]
+_MARKER_BLOCKS_WITH_PARAMS: dict[int, Struct] = {}
+_MARKER_BLOCKS_WITHOUT_PARAMS: dict[int, Struct] = {}
+
+
+def _marker_block(m: int, with_params: bool) -> Struct:
+    st = Struct(f"<{3 * m}f{m}i{m}f" + ("fH" if with_params else "f"))
+    cache = _MARKER_BLOCKS_WITH_PARAMS if with_params else _MARKER_BLOCKS_WITHOUT_PARAMS
+    if len(cache) < 64:  # marker counts are small in practice; never grow without bound
+        cache[m] = st
+    return st
 
 
 def _labeled_markers(mv, off, end, n, lay):
     st = LM_30 if lay.labeled_marker_residual else LM_26 if lay.labeled_marker_params else LM_25
-    check_count(n, st.size, off, end, "labeled markers")
+    if n < 0 or st.size * n > end - off:
+        check_count(n, st.size, off, end, "labeled markers")
     stop = off + st.size * n
     records = st.iter_unpack(mv[off:stop])
     if st is LM_30:
-        return _markers_with_flags(records), stop
+        return _markers(records), stop
     if st is LM_26:
-        return _markers_with_flags(r + (None,) for r in records), stop
+        return [{"id": id_, "model_id": id_ >> 16, "marker_id": id_ & 0xFFFF, "position": [x, y, z],
+                 "size": size, "params": params, "residual": None}
+                for id_, x, y, z, size, params in records], stop
     return [{"id": id_, "model_id": id_ >> 16, "marker_id": id_ & 0xFFFF, "position": [x, y, z],
-             "size": size, "params": None, "residual": None, "occluded": None,
-             "point_cloud_solved": None, "model_solved": None, "has_model": None,
-             "unlabeled": None, "active": None}
+             "size": size, "params": None, "residual": None}
             for id_, x, y, z, size in records], stop
+
+
+def _markers(records):
+    """Labeled (or asset) markers from (id, x, y, z, size, params, residual) records."""
+    return [{"id": id_, "model_id": id_ >> 16, "marker_id": id_ & 0xFFFF, "position": [x, y, z],
+             "size": size, "params": params, "residual": residual}
+            for id_, x, y, z, size, params, residual in records]
 
 
 def _analog(data, off, end, n, what):
@@ -163,105 +188,123 @@ def _assets(data, mv, off, end, n):
         off = stop + 4
         check_count(n_markers, 26, off, end, f"asset {id_} markers")
         stop = off + 26 * n_markers
-        markers = _markers_with_flags(LM_30.iter_unpack(mv[off:stop]))
+        markers = _markers(LM_30.iter_unpack(mv[off:stop]))
         off = stop
         assets.append({"id": id_, "rigid_bodies": bodies, "markers": markers})
     return assets, off
 
 
 def decode_frame(data: bytes, off: int, end: int, lay: Layout) -> dict:
-    """Decode the FRAMEOFDATA payload data[off:end]; struct.error means truncated."""
+    """Decode the FRAMEOFDATA payload data[off:end]; struct.error means truncated.
+
+    Hot path: counts are checked inline (`if n < 0 or size * n > end - off`) and
+    check_count is called only to raise, so no error message is built per record.
+    Sections are contiguous, so the offsets where they open (`opens`) are all it takes to
+    check the 4.1+ byte counts afterwards.
+    """
     mv = memoryview(data)
-    sized = lay.section_sizes
-    declared: dict[str, int] = {}
-    frame: dict = {"message": "FRAMEOFDATA"}
-    (frame["frame"],) = I32.unpack_from(data, off)
-    off += 4
-
-    def open_section(name, off):
-        (n,) = I32.unpack_from(data, off)
-        off += 4
-        if sized:
-            (declared[name],) = I32.unpack_from(data, off)
-            off += 4
-        return n, off
-
-    n, off = open_section("marker_sets", off)
-    start = off
-    check_count(n, 5, off, end, "marker sets")
+    step = 8 if lay.section_sizes else 4  # a section opens with its count [and byte count]
+    (frame_number,) = I32.unpack_from(data, off)
+    opens = [off + 4]
+    (n,) = I32.unpack_from(data, off + 4)
+    off += 4 + step
+    if n < 0 or 5 * n > end - off:
+        check_count(n, 5, off, end, "marker sets")
     marker_sets = []
     for _ in range(n):
         name, off = read_cstring(data, off, end, "marker set name")
         (m,) = I32.unpack_from(data, off)
         off += 4
-        check_count(m, 12, off, end, f"marker set {name!r}")
+        if m < 0 or 12 * m > end - off:
+            check_count(m, 12, off, end, f"marker set {name!r}")
         marker_sets.append({"name": name,
                             "markers": [list(p) for p in VEC3.iter_unpack(mv[off:off + 12 * m])]})
         off += 12 * m
-    frame["marker_sets"] = marker_sets
-    sizes = {"marker_sets": off - start}
 
-    n, off = open_section("unlabeled_markers", off)
-    check_count(n, 12, off, end, "unlabeled markers")
-    frame["unlabeled_markers"] = [list(p) for p in VEC3.iter_unpack(mv[off:off + 12 * n])]
+    opens.append(off)
+    (n,) = I32.unpack_from(data, off)
+    off += step
+    if n < 0 or 12 * n > end - off:
+        check_count(n, 12, off, end, "unlabeled markers")
+    unlabeled = [list(p) for p in VEC3.iter_unpack(mv[off:off + 12 * n])]
     off += 12 * n
-    sizes["unlabeled_markers"] = 12 * n
 
-    n, off = open_section("rigid_bodies", off)
-    start = off
-    frame["rigid_bodies"], off = _rigid_bodies(data, mv, off, end, n, lay, "rigid bodies")
-    sizes["rigid_bodies"] = off - start
+    opens.append(off)
+    (n,) = I32.unpack_from(data, off)
+    rigid_bodies, off = _rigid_bodies(data, mv, off + step, end, n, lay, "rigid bodies")
 
-    n, off = open_section("skeletons", off)
-    start = off
-    check_count(n, 8, off, end, "skeletons")
+    opens.append(off)
+    (n,) = I32.unpack_from(data, off)
+    off += step
+    if n < 0 or 8 * n > end - off:
+        check_count(n, 8, off, end, "skeletons")
     skeletons = []
     for _ in range(n):
-        id_, n_bones = ID_COUNT.unpack_from(data, off)
+        id_, n_bones = I32x2.unpack_from(data, off)
         bones, off = _rigid_bodies(data, mv, off + 8, end, n_bones, lay, f"skeleton {id_} bones")
         skeletons.append({"id": id_, "rigid_bodies": bones})
-    frame["skeletons"] = skeletons
-    sizes["skeletons"] = off - start
 
+    assets = []
     if lay.assets:
-        n, off = open_section("assets", off)
-        start = off
-        frame["assets"], off = _assets(data, mv, off, end, n)
-        sizes["assets"] = off - start
-    else:
-        frame["assets"] = []
+        opens.append(off)
+        (n,) = I32.unpack_from(data, off)
+        assets, off = _assets(data, mv, off + step, end, n)
 
-    n, off = open_section("labeled_markers", off)
-    start = off
-    frame["labeled_markers"], off = _labeled_markers(mv, off, end, n, lay)
-    sizes["labeled_markers"] = off - start
+    opens.append(off)
+    (n,) = I32.unpack_from(data, off)
+    labeled, off = _labeled_markers(mv, off + step, end, n, lay)
 
-    for name, present in (("force_plates", lay.force_plates), ("devices", lay.devices)):
-        if present:
-            n, off = open_section(name, off)
-            start = off
-            frame[name], off = _analog(data, off, end, n, name.replace("_", " "))
-            sizes[name] = off - start
-        else:
-            frame[name] = []
+    force_plates = devices = []
+    if lay.force_plates:
+        opens.append(off)
+        (n,) = I32.unpack_from(data, off)
+        force_plates, off = _analog(data, off + step, end, n, "force plates")
+    if lay.devices:
+        opens.append(off)
+        (n,) = I32.unpack_from(data, off)
+        devices, off = _analog(data, off + step, end, n, "devices")
 
     st, names = suffix_struct(lay)
-    values = dict.fromkeys(SUFFIX_FIELDS)
-    values.update(zip(names, st.unpack_from(data, off)))
-    off += st.size
-    if values.pop("end_of_data") != 0:
+    suffix = st.unpack_from(data, off)
+    if suffix[-1] != 0:
         raise NatNetError("FRAMEOFDATA does not end with the end-of-data tag 0")
-    if off != end:
-        raise NatNetError(f"FRAMEOFDATA has {end - off} bytes left over after the end-of-data tag")
-    frame.update(values)
-    params = values["params"]
-    for flag, bit in FRAME_FLAGS:
-        frame[flag] = None if params is None else bool(params & bit)
-    # A byte count that disagrees with the records is kept, so re-encoding stays exact.
-    mismatched = {k: v for k, v in declared.items() if v != sizes[k]}
-    if mismatched:
-        frame["section_sizes"] = mismatched
+    if off + st.size != end:
+        raise NatNetError(f"FRAMEOFDATA has {end - off - st.size} bytes left over after the end-of-data tag")
+    frame = {"message": "FRAMEOFDATA", "frame": frame_number, "marker_sets": marker_sets,
+             "unlabeled_markers": unlabeled, "rigid_bodies": rigid_bodies, "skeletons": skeletons,
+             "assets": assets, "labeled_markers": labeled, "force_plates": force_plates,
+             "devices": devices, **_NO_SUFFIX}
+    frame.update(zip(names, suffix))  # names stop before the end-of-data tag
+    params = frame["params"]
+    if params is not None:
+        frame["recording"] = bool(params & 0x01)
+        frame["tracked_models_changed"] = bool(params & 0x02)
+    if step == 8:
+        opens.append(off)
+        mismatched = _mismatched_section_sizes(data, opens, lay)
+        if mismatched:
+            frame["section_sizes"] = mismatched
     return frame
+
+
+def _mismatched_section_sizes(data, opens, lay) -> dict[str, int]:
+    """4.1+ byte counts that disagree with the records; kept so re-encoding stays exact."""
+    mismatched = {}
+    for name, start, stop in zip(_sized_sections(lay), opens, opens[1:]):
+        (declared,) = I32.unpack_from(data, start + 4)
+        if declared != stop - start - 8:
+            mismatched[name] = declared
+    return mismatched
+
+
+@lru_cache(maxsize=32)
+def _sized_sections(lay: Layout) -> tuple[str, ...]:
+    return tuple(name for name in SECTIONS
+                 if (name != "assets" or lay.assets) and (name != "force_plates" or lay.force_plates)
+                 and (name != "devices" or lay.devices))
+
+
+_NO_SUFFIX = {**dict.fromkeys(SUFFIX_FIELDS), "recording": None, "tracked_models_changed": None}
 
 
 # ---------------------------------------------------------------- encoding
@@ -430,11 +473,10 @@ def encode_frame(msg: dict, lay: Layout) -> bytes:
 
     st, names = suffix_struct(lay)
     values = {name: _value(msg, name, 0) for name in names}
-    values["end_of_data"] = 0
     if "params" in values:
         values["params"] = _params(msg, FRAME_FLAGS)
     try:
-        out.append(st.pack(*(values[name] for name in names)))
+        out.append(st.pack(*values.values(), 0))
     except _ENCODE_ERRORS as error:
-        raise NatNetError(f"frame suffix ({', '.join(names[:-1])}): {error}") from None
+        raise NatNetError(f"frame suffix ({', '.join(names)}): {error}") from None
     return b"".join(out)

@@ -15,7 +15,7 @@ OLDEST_SUPPORTED = (2, 5)
 NEWEST_SUPPORTED_MAJOR = 4
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # one cached instance per version: identity hash is enough, and cheap
 class Layout:
     version: tuple[int, int]
     # frame
@@ -89,16 +89,16 @@ def _layout(version: tuple[int, int]) -> Layout:
     )
 
 
+_BY_VERSION: dict = {}
+
+
 def layout(version) -> Layout:
     """The layout features of a NatNet version (cached: cheap to call per packet)."""
-    if type(version) is tuple and len(version) == 2:
-        try:
-            return _layout_checked(version)
-        except TypeError:
-            pass
-    return _layout(parse_version(version))
-
-
-@lru_cache(maxsize=64)
-def _layout_checked(version: tuple) -> Layout:
-    return _layout(parse_version(version))
+    try:
+        return _BY_VERSION[version]
+    except (KeyError, TypeError):  # TypeError: an unhashable version such as a list
+        pass
+    found = _layout(parse_version(version))
+    if type(version) in (tuple, str) and len(_BY_VERSION) < 64:
+        _BY_VERSION[version] = found
+    return found

@@ -1,0 +1,83 @@
+"""NatNet frame decode rate: pbdcell.natnet against optirx 1.9, side by side, same packets.
+
+optirx reads NatNet 2.5-2.9 only, so both decoders get 2.9 packets:
+  - small: the real Motive 2.1 frame (3.0, 1 rigid body, 6 labeled markers) re-encoded by
+    our encoder as 2.9 (same content, plus the 2.x rigid-body marker block, left empty);
+  - large: an encoder-made 2.9 frame with 40 rigid bodies of 4 markers, 160 labeled markers.
+It first checks that both decoders give identical values, then prints packets/s and the
+ratio. Also prints our rate on the real 3.0 frame (optirx cannot read it).
+Run: .venv/bin/python bench/natnet_decode.py [--seconds S]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import optirx
+
+from pbdcell import natnet
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from tests.natnet.natnet_samples import MOTIVE_21, large_29_frame  # noqa: E402
+from tests.natnet.test_optirx_crosscheck import assert_same_as_optirx  # noqa: E402
+
+
+def _batch_size(decode, packet, target_s: float = 0.01) -> int:
+    n = 1
+    while True:
+        start = time.perf_counter()
+        for _ in range(n):
+            decode(packet)
+        if time.perf_counter() - start > target_s:
+            return n
+        n *= 2
+
+
+def _best_time(decode, packet, n: int) -> float:
+    start = time.perf_counter()
+    for _ in range(n):
+        decode(packet)
+    return (time.perf_counter() - start) / n
+
+
+def rates(ours, theirs, packet, seconds: float) -> tuple[float, float]:
+    """Packets/s of both decoders, timed in alternating short batches and keeping each one's
+    best batch, so a CPU shared with other work slows neither of them more than the other."""
+    n_ours, n_theirs = _batch_size(ours, packet), _batch_size(theirs, packet)
+    best_ours = best_theirs = float("inf")
+    deadline = time.perf_counter() + seconds
+    while time.perf_counter() < deadline:
+        best_ours = min(best_ours, _best_time(ours, packet, n_ours))
+        best_theirs = min(best_theirs, _best_time(theirs, packet, n_theirs))
+    return 1.0 / best_ours, 1.0 / best_theirs
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=4.0, help="timing budget per packet")
+    args = parser.parse_args()
+
+    real_30 = (MOTIVE_21 / "mocapframe_packet_v3.bin").read_bytes()
+    small_29 = natnet.encode(natnet.decode(real_30, (3, 0)), (2, 9))
+    large_29 = natnet.encode(large_29_frame(), (2, 9))
+    v29 = (2, 9)
+    print(f"optirx {optirx.__version__} vs pbdcell.natnet, Python {sys.version.split()[0]}")
+    rows = []
+    for label, packet in (("small real frame as 2.9", small_29), ("large 2.9 frame (40 RB x 4, 160 LM)", large_29)):
+        assert_same_as_optirx(packet, v29)  # identical values before any timing
+        ours, theirs = rates(lambda p: natnet.decode(p, v29),
+                             lambda p: optirx.unpack(p, version=(2, 9, 0, 0)), packet, args.seconds)
+        rows.append((label, len(packet), ours, theirs))
+    print(f"{'packet':38s} {'bytes':>6s} {'pbdcell/s':>11s} {'optirx/s':>11s} {'ratio':>6s}")
+    for label, size, ours, theirs in rows:
+        print(f"{label:38s} {size:6d} {ours:11.0f} {theirs:11.0f} {ours / theirs:6.2f}x")
+    ours_30, _ = rates(lambda p: natnet.decode(p, (3, 0)), lambda p: None, real_30, args.seconds / 2)
+    print(f"{'real 3.0 frame (pbdcell only)':38s} {len(real_30):6d} {ours_30:11.0f} {'-':>11s}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
