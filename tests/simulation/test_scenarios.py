@@ -212,3 +212,23 @@ def test_the_pointer_never_goes_through_the_cuboid_or_the_table(name):
             assert (p[:, 2] >= -h + MODEL.tip_radius_mm - 1e-9).all()
         markers = world.mocap_to_user(scenario.markers_true_mm.reshape(-1, 3))
         assert (markers[:, 2] >= -h + MODEL.marker_diameter_mm / 2).all()
+
+
+def test_pivot_scenario_recovers_the_tip_through_the_tracker():
+    from pbdcell.tracking import pivot_calibrate
+
+    scenario = make_scenario("pivot", 0)
+    rotations, translations = [], []
+    for i in range(0, scenario.frame_count, 2):
+        frame = scenario.frame_at(i)
+        result = track(MODEL, frame.markers_mm)
+        if result.ok and not frame.dropped:
+            rotations.append(result.R_mocap_from_pointer)
+            translations.append(result.t_mocap_mm)
+    calibrated = pivot_calibrate(np.array(rotations), np.array(translations))
+    assert calibrated.warning is None
+    assert np.linalg.norm(calibrated.tip_offset_mm - MODEL.tip_mm) < 0.1
+    support = scenario.world.user_to_mocap(scenario.world.support_user_mm)
+    assert np.linalg.norm(calibrated.pivot_mm - support) < 0.1
+    assert set(scenario.phase) == {"rest"}
+    np.testing.assert_allclose(scenario.tip_mocap_mm, np.broadcast_to(support, scenario.tip_mocap_mm.shape), atol=1e-9)

@@ -2,7 +2,8 @@
 
 A `Segment` is one phase of a demonstration (air, rest, x_line, y_line, seam,
 transfer): a duration, the tip-ball centre as a function of time (user frame, mm), and
-the attitude of the pointer at its start and end (slerped in between).
+the attitude of the pointer at its start and end (slerped in between), or, for a
+pointer turned on purpose, the attitude as a function of time.
 """
 from __future__ import annotations
 
@@ -27,10 +28,24 @@ class Segment:
     attitude_end: Rotation
     seam_id: str | None = None
     drift: bool = True  # False: nobody holds the pointer (support, table)
+    attitude_at: Callable[[np.ndarray], Rotation] | None = None  # replaces the slerp
 
     def __post_init__(self) -> None:
         if self.phase not in PHASES:
             raise ValueError(f"unknown phase {self.phase!r}")
+
+
+def turning_about_tip(base: Rotation, amplitude_deg: float, periods_s: tuple[float, float]):
+    """Attitude of a pointer rocked about its seated tip: two perpendicular horizontal
+    axes (user X and Y), sinusoidal, out of phase, `amplitude_deg` each."""
+    amplitude = np.radians(amplitude_deg)
+
+    def attitude(t: np.ndarray) -> Rotation:
+        about_x = amplitude * np.sin(2 * np.pi * t / periods_s[0])
+        about_y = amplitude * np.sin(2 * np.pi * t / periods_s[1] + np.pi / 3)
+        return Rotation.from_rotvec(np.column_stack([about_x, about_y, np.zeros_like(t)])) * base
+
+    return attitude
 
 
 def resting(point_mm) -> TipFunction:

@@ -149,9 +149,12 @@ def render(
         mask = which == k
         local = time[mask] - bounds[k]
         tip_user[mask] = segment.tip_user_mm(local)
-        ends = Rotation.concatenate([segment.attitude_start, segment.attitude_end])
-        fraction = np.clip(local / segment.duration_s, 0.0, 1.0)
-        attitude[mask] = Slerp([0.0, 1.0], ends)(fraction).as_quat()
+        if segment.attitude_at is not None:
+            attitude[mask] = segment.attitude_at(local).as_quat()
+        else:
+            ends = Rotation.concatenate([segment.attitude_start, segment.attitude_end])
+            fraction = np.clip(local / segment.duration_s, 0.0, 1.0)
+            attitude[mask] = Slerp([0.0, 1.0], ends)(fraction).as_quat()
         drift_on[mask] = segment.drift
     # The hand's drift fades where nobody holds the pointer.
     drift = hand_drift(time, rng, HAND_DRIFT_DEG).as_rotvec() * drift_on[:, None]

@@ -4,6 +4,7 @@
     straight_seam, s_seam    come in, rest, trace one seam at uneven speed, rest, lift off
     two_seams_with_transfer  two seams with an air transfer between them
     dwell                    pointer on an isostatic support (tip repeatability)
+    pivot                    pointer rocked about its tip seated in a divot (pivot calibration)
     idle                     pointer put down on the table (a newcomer's first run)
 
 Seams are the tip-ball-centre paths (user frame, mm) from `pbdcell.seams`, on a 10 mm
@@ -17,7 +18,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from pbdcell import seams as seam_geometry
-from pbdcell.simulation.motion import Segment, along, line_points, resting, through_air
+from pbdcell.simulation.motion import Segment, along, line_points, resting, through_air, turning_about_tip
 from pbdcell.simulation.noise import NoiseModel, calibrate_noise
 from pbdcell.simulation.pose import hand_attitude, lying_attitude
 from pbdcell.simulation.scenario import Scenario, render
@@ -233,6 +234,18 @@ def dwell(seed: int = 0, rate_hz: float = 120.0, *, duration_s: float = 10.0, wo
     return render("dwell", [segment], seed=seed, rate_hz=rate_hz, world=world, model=model, noise=noise, rng=rng)
 
 
+def pivot(seed: int = 0, rate_hz: float = 120.0, *, duration_s: float = 20.0, amplitude_deg: float = 35.0,
+          world=None, model=None, noise=None) -> Scenario:
+    """The tip seated in the support's conical divot, the pointer rocked +-`amplitude_deg`
+    about two horizontal axes (for `pbdcell pointer pivot`); the tip does not move."""
+    world, model, noise, rng = _setup(seed, world, model, noise)
+    base = hand_attitude(model, world, **DWELL_ATTITUDE)
+    periods = (float(rng.uniform(5.0, 7.0)), float(rng.uniform(3.0, 4.5)))
+    segment = Segment("rest", duration_s, resting(world.support_user_mm), base, base,
+                      attitude_at=turning_about_tip(base, amplitude_deg, periods))
+    return render("pivot", [segment], seed=seed, rate_hz=rate_hz, world=world, model=model, noise=noise, rng=rng)
+
+
 def idle(seed: int = 0, rate_hz: float = 120.0, *, duration_s: float = 30.0, world=None, model=None,
          noise=None) -> Scenario:
     """The pointer put down flat on the table, markers up; the ball touches the table."""
@@ -249,6 +262,7 @@ SCENARIOS = {
     "s_seam": s_seam,
     "two_seams_with_transfer": two_seams_with_transfer,
     "dwell": dwell,
+    "pivot": pivot,
     "idle": idle,
 }
 
