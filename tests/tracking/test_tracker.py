@@ -144,3 +144,18 @@ def test_bad_shapes_raise():
     with pytest.raises(TrackingError, match=r"\(N, 3\)"):
         track(MODEL, np.zeros((4, 2)))
     assert not track(MODEL, np.zeros((0, 3))).ok
+
+
+def test_unrolled_triangle_labelling_agrees_with_the_general_search():
+    from pbdcell.tracking.tracker import _assignments, _distance_matrix, _triangles
+
+    rng = np.random.default_rng(21)
+    model_d = MODEL.distances_mm.tolist()
+    for trial in range(30):
+        pointer = place(MODEL, *pose(trial))
+        cloud = np.vstack([pointer, pointer[rng.integers(0, 3, 3)] + rng.normal(0, 0.5, (3, 3)),
+                           rng.uniform(-200, 200, (3, 3))])
+        dist = _distance_matrix([tuple(p) for p in cloud.tolist()])
+        fast = sorted((a, round(sq, 12)) for a, sq, _ in _triangles(model_d, dist, 1.0))
+        general = sorted((a, round(sq, 12)) for a, sq, _ in _assignments(model_d, dist, 1.0))
+        assert fast == general and len(fast) >= 1
