@@ -57,6 +57,7 @@ class _Linter:
     program: str | None = None
     ended: bool = False
     stack: list[_Block] = field(default_factory=list)
+    stack_shown: str = ""   # name of the program once its END is seen
 
     def problem(self, token_or_line, col: int | None = None, message: str = "") -> None:
         if isinstance(token_or_line, Token):
@@ -140,7 +141,7 @@ class _Linter:
         start = 2 if len(tokens) > 2 and tokens[1].is_("::") else 0
         head = tokens[start] if start < len(tokens) else tokens[0]
         if self.ended:
-            self.problem(head, message=f"text after END {self.program}")
+            self.problem(head, message=f"text after END {self.stack_shown}")
             return
         if self.program is None and not head.is_("PROGRAM"):
             self.problem(head, message="a PDL2 file starts with PROGRAM name")
@@ -215,6 +216,7 @@ class _Linter:
                     self.problem(rest[0], message=f"END {shown} does not match {top.kind} {top.shown}")
                 self.stack.pop()
                 self.ended = top.kind == "PROGRAM"
+                self.stack_shown = top.shown
             return True
         kind = head.text if head.kind == "name" else ""
         if kind == "IF" and "THEN" not in words:

@@ -1,0 +1,61 @@
+"""A plan from the planner, for a synthetic S-seam demonstration, run on the simulated
+controller through both transports: the pen trace follows the plan's geometry (the
+simulator is exact), and the end-to-end form error against the true seam is reported."""
+import numpy as np
+import pytest
+
+from pbdcell.form_error import displacement_stats, planned_seam_paths
+from pbdcell.planning import plan_demonstration
+from pbdcell.planning.synthetic import DemoScript, render
+from pbdcell.robot import ftp_client, records
+from pbdcell.robot.interlock import Interlock
+from pbdcell.robot.plan_records import encode_stream, plan_to_records
+from pbdcell.robot.safety import check_plan
+from pbdcell.robot.sim_controller import FTP_PASSWORD, FTP_USER, SimController
+from pbdcell.robot.stream_client import StreamClient
+from pbdcell.seams import s_seam
+
+
+@pytest.fixture(scope="module")
+def demonstrated():
+    truth = s_seam(start=(-100.0, -150.0, 0.0))
+    demo = render(DemoScript(start=(0.0, 0.0, 100.0), seed=3).demonstrate(truth), seed=3)
+    plan = plan_demonstration(demo.t_s, demo.tip_mocap_mm, demo.origin_mocap_mm, demo.R_mocap_from_user,
+                              demonstration_id="s-seam-e2e")
+    return truth, plan
+
+
+def armed() -> Interlock:
+    interlock = Interlock()
+    interlock.declare_cell_clear()
+    interlock.arm()
+    return interlock
+
+
+def run_socket(tmp_path, plan):
+    with SimController(tmp_path) as sim:
+        assert StreamClient("127.0.0.1", sim.tcp_port, plan_to_records(plan), armed()).run() == "done"
+        return sim.pen_trace(dt_s=0.005)
+
+
+def run_ftp(tmp_path, plan):
+    with SimController(tmp_path) as sim:
+        outcome = ftp_client.run_plan_ftp(encode_stream(plan_to_records(plan)), "plan", "127.0.0.1", sim.ftp_port,
+                                          FTP_USER, FTP_PASSWORD, armed(), timeout_s=60)
+        assert outcome == records.Done(count=len(plan["moves"]))
+        return sim.pen_trace(dt_s=0.005)
+
+
+@pytest.mark.parametrize("run", [run_socket, run_ftp], ids=["socket", "ftp"])
+def test_planner_plan_runs_and_the_trace_follows_the_plan(tmp_path, demonstrated, run):
+    truth, plan = demonstrated
+    assert check_plan(plan) == []
+    pen = run(tmp_path, plan)
+    (planned,) = planned_seam_paths(plan).values()
+    assert planned.distance_to(pen).max() < 0.01
+    # The pen covers the whole seam: its ends are within a sample step of the planned ends.
+    assert np.linalg.norm(pen[0] - planned.start) < 0.1 and np.linalg.norm(pen[-1] - planned.end) < 0.1
+    form = displacement_stats(truth.distance_to(pen))
+    print(f"\nend-to-end form error ({run.__name__}): median {form['median_mm']:.3f} mm, "
+          f"IQR {form['iqr_mm']:.3f} mm, max {form['max_mm']:.3f} mm")
+    assert form["max_mm"] < 2 * plan["tolerance_mm"]
