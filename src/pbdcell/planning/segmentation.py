@@ -3,13 +3,16 @@
 The default gestures (docs/planning.md has the full story): the pointer comes in through
 the air, *rests* on the work, traces the seam, rests again and lifts off. So:
 
-- the tip *rests* while its speed stays below `rest_speed_mm_s` for at least
-  `min_rest_s` (faster blips shorter than `blip_s` are jitter and do not end a rest);
+- the tip *rests* where it stays within `rest_radius_mm` for at least `min_rest_s`
+  (on lightly smoothed positions, after a median filter: jitter and single wild
+  frames do not end a rest; a hand drawing slowly, even at a few mm/s, leaves the
+  radius and is not resting);
 - the tip is *on the work* from when it comes within `contact_mm` of the work surface
   until it rises more than `lift_mm` above it (hysteresis: hovering near the surface
   does not chatter); an occlusion longer than `max_gap_s` also ends contact;
 - a *seam* is one stay on the work that holds at least two rests: it runs from the first
-  rest to the last one. Rests and slow passages in between do not split it, so a slow or
+  rest to the last one (from the middle of the one to the middle of the other, where
+  the tip is surely at its rest point). Rests and slow passages in between do not split it, so a slow or
   uneven hand cannot cut a seam in two; a stroke that leaves the surface ends the stay,
   so a transfer can neither become a seam nor merge two;
 - the *work surface* is the plane z = work_z_mm of the user frame (plates lie in its XY
@@ -27,7 +30,9 @@ from typing import Iterable, Literal
 import numpy as np
 
 from pbdcell.errors import PbdError
-from pbdcell.planning.smoothing import Track, smoothed_positions, velocities
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+from pbdcell.planning.smoothing import Track, smoothed_positions
 
 
 class SegmentationError(PbdError):
@@ -36,20 +41,19 @@ class SegmentationError(PbdError):
 
 @dataclass(frozen=True)
 class SegmentationRules:
-    rest_speed_mm_s: float = 5.0      # slower than this, the tip rests
-    min_rest_s: float = 0.5           # a rest lasts at least this long
-    blip_s: float = 0.15              # shorter faster bursts do not end a rest
-    speed_window_s: float = 0.2       # speed: local slope over this window
+    rest_radius_mm: float = 0.5       # a rest stays within this radius ...
+    min_rest_s: float = 0.5           # ... for at least this long
+    rest_point_mm: float = 0.3        # a rest is trimmed to within this of its rest point
+    filter_window_s: float = 0.2      # light smoothing of the tip for these rules
     contact_mm: float = 3.0           # this close above the work surface: on the work
     lift_mm: float = 6.0              # higher than this above it: lifted off
     max_gap_s: float = 0.5            # occlusions up to this long are bridged
     min_seam_length_mm: float = 5.0   # traces reaching less far from their start are not seams
-    rest_keep_s: float = 0.25         # how much of its end rests a seam keeps (its end points)
     work_z_mm: float | None = None    # the work surface height; None: infer it from the rests
     gestures: bool = True             # False: only UI commands delimit seams
 
     def __post_init__(self) -> None:
-        for name in ("rest_speed_mm_s", "min_rest_s", "speed_window_s", "contact_mm", "max_gap_s"):
+        for name in ("rest_radius_mm", "min_rest_s", "rest_point_mm", "filter_window_s", "contact_mm", "max_gap_s"):
             if not getattr(self, name) > 0:
                 raise SegmentationError(f"segmentation rule {name} must be positive, got {getattr(self, name)!r}")
         if not self.lift_mm >= self.contact_mm:
@@ -86,18 +90,36 @@ def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
 
 
-def find_rests(track: Track, rules: SegmentationRules) -> list[tuple[int, int]]:
-    """Grid index ranges where the tip rests."""
-    speed = np.linalg.norm(velocities(track, rules.speed_window_s), axis=1)
-    still = np.where(np.isfinite(speed), speed < rules.rest_speed_mm_s, False)
-    blip = int(round(rules.blip_s / track.dt_s))
-    moving_runs = _runs(~still & (track.run >= 0))
-    for first, last in moving_runs:  # jitter: a short burst between two still stretches
-        if last - first + 1 <= blip and first > 0 and last < len(still) - 1 \
-                and still[first - 1] and still[last + 1]:
-            still[first:last + 1] = True
-    minimum = rules.min_rest_s / track.dt_s
-    return [(a, b) for a, b in _runs(still) if b - a + 1 >= minimum]
+def find_rests(smooth_mm: np.ndarray, dt_s: float, rules: SegmentationRules) -> list[tuple[int, int]]:
+    """Grid index ranges where the tip rests, trimmed to where it is at its rest point.
+
+    A window of `min_rest_s` passes when the bounding box of its positions has a
+    diagonal of at most 2 rest_radius_mm (then every position is within the radius of
+    the box centre); a rest is a run of passing windows. Its ends
+    are then trimmed to the samples within `rest_point_mm` of the rest's median
+    position, dropping the last of the approach and the first of the departure.
+    """
+    size = max(int(np.ceil(rules.min_rest_s / dt_s)), 1) | 1   # odd: windows centred on a sample
+    known = np.all(np.isfinite(smooth_mm), axis=1)
+    filled = np.where(known[:, None], smooth_mm, np.inf)
+    highs = np.stack([maximum_filter1d(filled[:, k], size, mode="nearest") for k in range(3)], axis=1)
+    lows = np.stack([minimum_filter1d(np.where(known, smooth_mm[:, k], -np.inf), size, mode="nearest")
+                     for k in range(3)], axis=1)
+    with np.errstate(invalid="ignore"):
+        passes = np.linalg.norm(highs - lows, axis=1) <= 2 * rules.rest_radius_mm
+    # Windows are centred, so a full window only fits away from the ends of the data.
+    passes[: size // 2] = False
+    passes[len(passes) - size // 2:] = False
+    rests = []
+    # Each run of passing centres is one rest, spanning its windows (two rests a few
+    # mm apart stay two: no window holding both passes).
+    for first_centre, last_centre in _runs(passes):
+        first, last = first_centre - size // 2, last_centre + size // 2
+        position = np.median(smooth_mm[first:last + 1], axis=0)
+        near = np.flatnonzero(np.linalg.norm(smooth_mm[first:last + 1] - position, axis=1) <= rules.rest_point_mm)
+        if len(near):
+            rests.append((first + int(near[0]), first + int(near[-1])))
+    return rests
 
 
 def infer_work_z(rest_heights_mm: list[float], contact_mm: float) -> float | None:
@@ -152,9 +174,9 @@ def segment_track(track: Track, rules: SegmentationRules = SegmentationRules(),
     """Seam spans of a demonstration already on a uniform grid (user frame)."""
     warnings: list[str] = []
     t = track.t_s
-    rests = find_rests(track, rules)
-    # Heights from lightly smoothed positions, so that a single noisy frame is no lift.
-    smooth = smoothed_positions(track, rules.speed_window_s)
+    # Lightly smoothed positions, so that a single noisy frame is no lift and no move.
+    smooth = smoothed_positions(track, rules.filter_window_s)
+    rests = find_rests(smooth, track.dt_s, rules)
     z = smooth[:, 2]
     rest_z = [float(np.nanmedian(z[a:b + 1])) for a, b in rests]
     work_z = rules.work_z_mm if rules.work_z_mm is not None else infer_work_z(rest_z, rules.contact_mm)
@@ -172,9 +194,9 @@ def segment_track(track: Track, rules: SegmentationRules = SegmentationRules(),
             reach = np.nanmax(np.linalg.norm(smooth[b1:a2 + 1] - smooth[b1], axis=1))
             if reach < rules.min_seam_length_mm:
                 continue
-            keep1 = min(rules.rest_keep_s, 0.5 * (t[b1] - t[a1]))
-            keep2 = min(rules.rest_keep_s, 0.5 * (t[b2] - t[a2]))
-            spans.append(SeamSpan(float(t[b1] - keep1), float(t[a2] + keep2), "gesture"))
+            # From the middle of the first rest to the middle of the last: the tip is
+            # surely at the rest point there, and the approach and lift stay out.
+            spans.append(SeamSpan(float(t[(a1 + b1) // 2]), float(t[(a2 + b2) // 2]), "gesture"))
         _warn_about_long_gaps(track, height, rules, warnings)
 
     commanded = _command_spans(commands, float(t[-1]), warnings)

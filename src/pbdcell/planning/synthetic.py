@@ -128,6 +128,10 @@ class Demonstration:
     R_mocap_from_user: np.ndarray
     seams: list[TracedSeam]
 
+    def measured_user_mm(self) -> np.ndarray:
+        """The noisy tip in the user frame (what the planner works on)."""
+        return (self.tip_mocap_mm - self.origin_mocap_mm) @ self.R_mocap_from_user
+
 
 DEFAULT_ORIGIN_MOCAP_MM = np.array([412.0, -87.5, 1390.0])
 DEFAULT_R_MOCAP_FROM_USER = Rotation.from_euler("zyx", [30, -4, 2], degrees=True).as_matrix()
