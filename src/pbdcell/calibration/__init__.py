@@ -7,7 +7,8 @@ statistical limit of a geometry, `verify_edge` checks a re-traced edge against a
 """
 from .corner_model import FREE, PERPENDICULAR, cramer_rao_bound, fisher_information
 from .errors import CalibrationError
-from .fit import METHODS, EdgeDiagnostics, FitDiagnostics, UserFrameFit, fit_user_frame
+from .fit import METHODS, fit_user_frame
+from .result import EdgeDiagnostics, FitDiagnostics, UserFrameFit
 from .frame_file import FRAME_SCHEMA, FRAME_VERSION, FrameFileError, frame_to_json, load_frame
 from .traces import TraceFormatError, parse_trace_csv
 from .uncertainty import FrameUncertainty, ball_corner_user

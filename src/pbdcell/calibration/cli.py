@@ -10,7 +10,8 @@ import numpy as np
 
 from pbdcell.errors import PbdError
 
-from .fit import METHODS, UserFrameFit, fit_user_frame
+from .fit import METHODS, fit_user_frame
+from .result import UserFrameFit
 from .traces import parse_trace_csv
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from pbdcell.errors import PbdError
 
 if TYPE_CHECKING:
-    from .fit import UserFrameFit
+    from .result import UserFrameFit
 
 FRAME_SCHEMA = "pbdcell.frame"
 FRAME_VERSION = 1

@@ -6,7 +6,7 @@ import numpy as np
 from .corner_model import FREE, y_edge_direction
 from .edges import EdgeOptions, prepare_edge
 from .errors import CalibrationError
-from .fit import UserFrameFit
+from .result import UserFrameFit
 from .frame_file import frame_to_json, load_frame
 from .lines import fit_line
 

@@ -23,7 +23,9 @@ def error_histograms(errors: dict[str, dict[str, np.ndarray]], title: str) -> Fi
         for name, legend, colour in SERIES:
             values = errors[name][metric]
             axes.hist(values, bins=bins, density=True, alpha=0.25, color=colour)
-            axes.plot(grid, gaussian_kde(values)(grid), color=colour, label=legend)
+            kde = gaussian_kde(values)
+            # errors are >= 0: reflect the kernel at zero so no density leaks below it
+            axes.plot(grid, kde(grid) + kde(-grid), color=colour, label=legend)
             axes.axvline(np.median(values), color=colour, linestyle="--", linewidth=0.8)
             axes.axvline(np.percentile(values, 95.45), color=colour, linestyle=":", linewidth=0.8)
         axes.set_xlabel(label)

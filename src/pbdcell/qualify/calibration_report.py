@@ -116,6 +116,8 @@ def format_table(report: dict) -> str:
     ns = report["non_square"]
     lines += ["", f"Edges at {ns['test']['edge_angle_deg']:g} deg (1 mm 3-D RMS, {report['sensitivity_trials']} trials):"]
     for name, title in ROWS:
+        if name == BOUND:  # the square-corner bound does not apply to a non-square corner
+            continue
         lines.append(f"{'':<16} {title:<24} {_cell(ns['summary'], name, 'origin_mm', 3):>26} "
                      f"{_cell(ns['summary'], name, 'x_axis_deg', 4):>28}")
     lines += ["", f"Sensitivity (1 mm 3-D RMS, {report['sensitivity_trials']} trials; origin mm, X axis deg, median / P95.45):",
