@@ -106,3 +106,13 @@ def test_plan_tag_changes_with_content():
     plan = s_seam_plan()
     assert plan_tag(plan) != plan_tag(with_move(plan, 2, speed=21.0))
     assert 0 <= plan_tag(plan) < 2 ** 31
+
+
+def test_example_in_the_spec_decodes_and_matches_the_test_plan():
+    from pathlib import Path
+    spec = (Path(__file__).parents[2] / "docs" / "plan-records.md").read_text()
+    example = spec.split("```\n1 0 1 ", 1)[1].split("```", 1)[0]
+    lines = ("1 0 1 " + example).strip().splitlines()
+    expected = encode_stream(plan_to_records(s_seam_plan())).decode().splitlines()
+    assert lines == expected[:len(lines)]
+    assert [records.decode(line).kind for line in lines] == [records.HEADER] + [records.MOVE] * (len(lines) - 1)

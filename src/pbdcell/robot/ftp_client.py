@@ -86,7 +86,8 @@ def request_stop(name: str, host: str, port: int, user: str, password: str, time
 
 
 def wait_for_outcome(name: str, host: str, port: int, user: str, password: str, interlock: Interlock,
-                     on_event=None, poll_s: float = 0.1, timeout_s: float = 600.0) -> records.Record:
+                     on_event=None, poll_s: float = 0.1, timeout_s: float = 600.0,
+                     count: int | None = None) -> records.Record:
     """Poll `<name>.sts` until the controller's last record is final; stop the run if the interlock drops.
 
     Emits `executing` for each move the controller reports executed.
@@ -113,7 +114,7 @@ def wait_for_outcome(name: str, host: str, port: int, user: str, password: str, 
         for record in log:
             if isinstance(record, records.Progress) and record.seq > reported:
                 reported = record.seq
-                _emit(on_event, "executing", executed=record.seq)
+                _emit(on_event, "executing", executed=record.seq, count=count)
         final = log[-1] if log else None
         if isinstance(final, records.Done):
             _emit(on_event, "done", count=final.count)
@@ -131,5 +132,10 @@ def wait_for_outcome(name: str, host: str, port: int, user: str, password: str, 
 def run_plan_ftp(plan_file: bytes, name: str, host: str, port: int, user: str, password: str,
                  interlock: Interlock, on_event=None, timeout_s: float = 600.0) -> records.Record:
     """Upload and wait: the whole FTP-mode run. Returns the controller's final record."""
+    try:
+        header = records.decode(plan_file.split(b"\n", 1)[0])
+    except records.RecordError as error:
+        raise TransferError(f"not a plan file: {error}") from None
+    count = header.count if isinstance(header, records.Header) else None
     upload_plan(plan_file, name, host, port, user, password, interlock, on_event)
-    return wait_for_outcome(name, host, port, user, password, interlock, on_event, timeout_s=timeout_s)
+    return wait_for_outcome(name, host, port, user, password, interlock, on_event, timeout_s=timeout_s, count=count)

@@ -1,0 +1,39 @@
+"""`pbdcell sim-robot` as a process: real ports, a plan streamed to it, clean exit on SIGTERM with the trace written."""
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+
+from pbdcell.robot.interlock import Interlock
+from pbdcell.robot.plan_records import plan_to_records
+from pbdcell.robot.stream_client import StreamClient
+from robot_plans import s_seam_path, s_seam_plan
+
+
+def test_sim_robot_process(tmp_path):
+    trace_path = tmp_path / "trace.json"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "pbdcell", "sim-robot", "--ftp-port", "0", "--tcp-port", "0", "--root",
+         str(tmp_path / "ud"), "--trace-out", str(trace_path), "--time-scale", "0"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        banner = process.stdout.readline()
+        match = re.search(r"FTP 127\.0\.0\.1:(\d+) .*TCP 127\.0\.0\.1:(\d+)", banner)
+        assert match, banner
+        interlock = Interlock()
+        interlock.declare_cell_clear()
+        interlock.arm()
+        client = StreamClient("127.0.0.1", int(match.group(2)), plan_to_records(s_seam_plan()), interlock)
+        assert client.run() == "done"
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=20) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    trace = json.loads(trace_path.read_text())
+    on = [p for p, flag in zip(trace["p_mm"], trace["process"]) if flag]
+    assert len(on) > 100 and s_seam_path().distance_to(on).max() < 0.01
+    assert (tmp_path / "ud" / ".controller-state.json").exists()
