@@ -16,7 +16,7 @@ from pbdcell.planning.fitting import fit_lines_and_arcs, max_deviation
 from pbdcell.planning.plan_moves import MoveSettings, SeamFit, plan_moves
 from pbdcell.planning.plan_schema import PLAN_FORMAT_VERSION, PLAN_SCHEMA_ID
 from pbdcell.planning.segmentation import SeamCommand, SegmentationRules, segment_track
-from pbdcell.planning.smoothing import (collapse_ends, noise_sigma_mm, resample_uniform, smoothed_positions,
+from pbdcell.planning.smoothing import (attach_ends, collapse_ends, noise_sigma_mm, resample_uniform, smoothed_positions,
                                         smoothing_gain, thin_polyline)
 
 
@@ -101,15 +101,20 @@ def plan_demonstration(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation,
     segmentation = segment_track(track, rules, commands)
     warnings = list(segmentation.warnings)
 
-    smooth = smoothed_positions(track, settings.smoothing_window_s)
     sigma_smoothed = float(np.linalg.norm(noise_sigma_mm(track))) * smoothing_gain(settings.smoothing_window_s,
                                                                                    track.dt_s)
     fit_tolerance = _fit_tolerance(settings, sigma_smoothed, warnings)
 
     fits: list[SeamFit] = []
     for span in segmentation.spans:
-        inside = (track.t_s >= span.t_start_s) & (track.t_s <= span.t_end_s) & (track.run >= 0)
-        path = thin_polyline(collapse_ends(smooth[inside], fit_tolerance), 0.5 * fit_tolerance)
+        # Each seam is smoothed on its own: the air motion around it must not bend its ends.
+        part = track.between(span.t_start_s, span.t_end_s)
+        smooth = smoothed_positions(part, settings.smoothing_window_s)[part.run >= 0]
+        if len(smooth) and span.start_mm is not None:
+            smooth = attach_ends(smooth, span.start_mm, span.end_mm, 2.0 * fit_tolerance)
+        elif len(smooth):
+            smooth = collapse_ends(smooth, fit_tolerance)
+        path = thin_polyline(smooth, 0.5 * fit_tolerance)
         if len(path) < 2 or np.max(np.linalg.norm(path - path[0], axis=1)) < fit_tolerance:
             warnings.append(f"the seam at t={span.t_start_s:.2f}..{span.t_end_s:.2f} s has no tracked motion: skipped")
             continue

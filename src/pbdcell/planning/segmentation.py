@@ -5,8 +5,8 @@ the air, *rests* on the work, traces the seam, rests again and lifts off. So:
 
 - the tip *rests* where it stays within `rest_radius_mm` for at least `min_rest_s`
   (on lightly smoothed positions, after a median filter: jitter and single wild
-  frames do not end a rest; a hand drawing slowly, even at a few mm/s, leaves the
-  radius and is not resting);
+  frames do not end a rest; the radius grows with the measured noise; a hand drawing
+  slowly, even at a few mm/s, leaves the radius and is not resting);
 - the tip is *on the work* from when it comes within `contact_mm` of the work surface
   until it rises more than `lift_mm` above it (hysteresis: hovering near the surface
   does not chatter); an occlusion longer than `max_gap_s` also ends contact;
@@ -32,7 +32,7 @@ import numpy as np
 from pbdcell.errors import PbdError
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
-from pbdcell.planning.smoothing import Track, smoothed_positions
+from pbdcell.planning.smoothing import Track, noise_sigma_mm, smoothed_positions, smoothing_gain
 
 
 class SegmentationError(PbdError):
@@ -73,6 +73,10 @@ class SeamSpan:
     t_start_s: float
     t_end_s: float
     source: Literal["gesture", "command"]
+    # Where the tip rested at the seam's ends (user frame, mm): the mean of a whole
+    # rest, a better end point than any single smoothed sample. None for commands.
+    start_mm: np.ndarray | None = None
+    end_mm: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -90,7 +94,8 @@ def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
 
 
-def find_rests(smooth_mm: np.ndarray, dt_s: float, rules: SegmentationRules) -> list[tuple[int, int]]:
+def find_rests(smooth_mm: np.ndarray, dt_s: float, rules: SegmentationRules,
+               noise_mm: float = 0.0) -> list[tuple[int, int]]:
     """Grid index ranges where the tip rests, trimmed to where it is at its rest point.
 
     A window of `min_rest_s` passes when the bounding box of its positions has a
@@ -98,7 +103,11 @@ def find_rests(smooth_mm: np.ndarray, dt_s: float, rules: SegmentationRules) -> 
     the box centre); a rest is a run of passing windows. Its ends
     are then trimmed to the samples within `rest_point_mm` of the rest's median
     position, dropping the last of the approach and the first of the departure.
+    Both radii grow by 4 `noise_mm` (the rms noise left in `smooth_mm`), so that a
+    noisier tracker still sees the tip resting.
     """
+    radius = rules.rest_radius_mm + 4.0 * noise_mm
+    point_radius = rules.rest_point_mm + 4.0 * noise_mm
     size = max(int(np.ceil(rules.min_rest_s / dt_s)), 1) | 1   # odd: windows centred on a sample
     known = np.all(np.isfinite(smooth_mm), axis=1)
     filled = np.where(known[:, None], smooth_mm, np.inf)
@@ -106,7 +115,7 @@ def find_rests(smooth_mm: np.ndarray, dt_s: float, rules: SegmentationRules) -> 
     lows = np.stack([minimum_filter1d(np.where(known, smooth_mm[:, k], -np.inf), size, mode="nearest")
                      for k in range(3)], axis=1)
     with np.errstate(invalid="ignore"):
-        passes = np.linalg.norm(highs - lows, axis=1) <= 2 * rules.rest_radius_mm
+        passes = np.linalg.norm(highs - lows, axis=1) <= 2 * radius
     # Windows are centred, so a full window only fits away from the ends of the data.
     passes[: size // 2] = False
     passes[len(passes) - size // 2:] = False
@@ -116,7 +125,7 @@ def find_rests(smooth_mm: np.ndarray, dt_s: float, rules: SegmentationRules) -> 
     for first_centre, last_centre in _runs(passes):
         first, last = first_centre - size // 2, last_centre + size // 2
         position = np.median(smooth_mm[first:last + 1], axis=0)
-        near = np.flatnonzero(np.linalg.norm(smooth_mm[first:last + 1] - position, axis=1) <= rules.rest_point_mm)
+        near = np.flatnonzero(np.linalg.norm(smooth_mm[first:last + 1] - position, axis=1) <= point_radius)
         if len(near):
             rests.append((first + int(near[0]), first + int(near[-1])))
     return rests
@@ -176,7 +185,8 @@ def segment_track(track: Track, rules: SegmentationRules = SegmentationRules(),
     t = track.t_s
     # Lightly smoothed positions, so that a single noisy frame is no lift and no move.
     smooth = smoothed_positions(track, rules.filter_window_s)
-    rests = find_rests(smooth, track.dt_s, rules)
+    noise = float(np.linalg.norm(noise_sigma_mm(track))) * smoothing_gain(rules.filter_window_s, track.dt_s)
+    rests = find_rests(smooth, track.dt_s, rules, noise)
     z = smooth[:, 2]
     rest_z = [float(np.nanmedian(z[a:b + 1])) for a, b in rests]
     work_z = rules.work_z_mm if rules.work_z_mm is not None else infer_work_z(rest_z, rules.contact_mm)
@@ -196,7 +206,8 @@ def segment_track(track: Track, rules: SegmentationRules = SegmentationRules(),
                 continue
             # From the middle of the first rest to the middle of the last: the tip is
             # surely at the rest point there, and the approach and lift stay out.
-            spans.append(SeamSpan(float(t[(a1 + b1) // 2]), float(t[(a2 + b2) // 2]), "gesture"))
+            spans.append(SeamSpan(float(t[(a1 + b1) // 2]), float(t[(a2 + b2) // 2]), "gesture",
+                                  np.median(smooth[a1:b1 + 1], axis=0), np.median(smooth[a2:b2 + 1], axis=0)))
         _warn_about_long_gaps(track, height, rules, warnings)
 
     commanded = _command_spans(commands, float(t[-1]), warnings)

@@ -35,7 +35,12 @@ class Track:
 
     def runs(self) -> list[np.ndarray]:
         """Grid indices of each contiguous run, in time order."""
-        return [np.flatnonzero(self.run == r) for r in range(int(self.run.max(initial=-1)) + 1)]
+        return [np.flatnonzero(self.run == r) for r in np.unique(self.run[self.run >= 0])]
+
+    def between(self, t_start_s: float, t_end_s: float) -> "Track":
+        """The part of the track from t_start_s to t_end_s, both included."""
+        inside = (self.t_s >= t_start_s) & (self.t_s <= t_end_s)
+        return Track(self.t_s[inside], self.p_mm[inside], self.measured[inside], self.run[inside], self.dt_s)
 
 
 def resample_uniform(t_s: np.ndarray, p_mm: np.ndarray, max_gap_s: float) -> Track:
@@ -218,3 +223,17 @@ def collapse_ends(points: np.ndarray, radius_mm: float) -> np.ndarray:
         return points.mean(axis=0, keepdims=True)
     return np.concatenate([points[:head].mean(axis=0, keepdims=True), points[head:len(points) - tail],
                            points[len(points) - tail:].mean(axis=0, keepdims=True)])
+
+
+def attach_ends(points: np.ndarray, start: np.ndarray, end: np.ndarray, radius_mm: float) -> np.ndarray:
+    """The path from `start` to `end` through `points`, without the knots around them.
+
+    Leading points within `radius_mm` of `start` and trailing points within it of `end`
+    (the tip jittering at its rest point) are dropped; `start` and `end` (the rest
+    positions) take their place.
+    """
+    far_from_start = np.flatnonzero(np.linalg.norm(points - start, axis=1) > radius_mm)
+    far_from_end = np.flatnonzero(np.linalg.norm(points - end, axis=1) > radius_mm)
+    if len(far_from_start) == 0 or len(far_from_end) == 0 or far_from_start[0] > far_from_end[-1]:
+        return np.stack([start, end])
+    return np.concatenate([start[None], points[far_from_start[0]:far_from_end[-1] + 1], end[None]])
