@@ -3,7 +3,9 @@
 optirx reads NatNet 2.5-2.9 only, so both decoders get 2.9 packets:
   - small: the real Motive 2.1 frame (3.0, 1 rigid body, 6 labeled markers) re-encoded by
     our encoder as 2.9 (same content, plus the 2.x rigid-body marker block, left empty);
-  - large: an encoder-made 2.9 frame with 40 rigid bodies of 4 markers, 160 labeled markers.
+  - large: an encoder-made 2.9 frame with 40 rigid bodies of 4 markers, 160 labeled markers,
+    and the marker sets Motive streams with them (one per rigid body, plus "all"); and the
+    same frame without marker sets (rigid bodies and labeled markers only).
 It first checks that both decoders give identical values, then prints packets/s and the
 ratio. Also prints our rate on the real 3.0 frame (optirx cannot read it).
 Run: .venv/bin/python bench/natnet_decode.py [--seconds S]
@@ -63,10 +65,14 @@ def main() -> int:
     real_30 = (MOTIVE_21 / "mocapframe_packet_v3.bin").read_bytes()
     small_29 = natnet.encode(natnet.decode(real_30, (3, 0)), (2, 9))
     large_29 = natnet.encode(large_29_frame(), (2, 9))
+    bare_29 = natnet.encode(large_29_frame(with_marker_sets=False), (2, 9))
     v29 = (2, 9)
     print(f"optirx {optirx.__version__} vs pbdcell.natnet, Python {sys.version.split()[0]}")
     rows = []
-    for label, packet in (("small real frame as 2.9", small_29), ("large 2.9 frame (40 RB x 4, 160 LM)", large_29)):
+    cases = (("small real frame as 2.9", small_29),
+             ("large 2.9 frame, as Motive sends it", large_29),
+             ("large 2.9 frame, no marker sets", bare_29))
+    for label, packet in cases:
         assert_same_as_optirx(packet, v29)  # identical values before any timing
         ours, theirs = rates(lambda p: natnet.decode(p, v29),
                              lambda p: optirx.unpack(p, version=(2, 9, 0, 0)), packet, args.seconds)

@@ -84,10 +84,22 @@ def rich_frame(version, seed: int = 1, n_bodies: int = 3, n_markers: int = 5,
     return frame
 
 
-def large_29_frame(seed: int = 7) -> dict:
-    """The benchmark's large frame: 40 rigid bodies with 4 markers each, 160 labeled markers."""
-    frame = rich_frame((2, 9), seed, n_bodies=40, n_markers=160, rb_markers=4, force_plates=False)
+def large_29_frame(seed: int = 7, with_marker_sets: bool = True) -> dict:
+    """The benchmark's large 2.9 frame: 40 rigid bodies with 4 markers each, 160 labeled markers.
+
+    With marker sets it is what Motive 1.9 streams for such a scene (one set per rigid
+    body plus "all", as in the real 2.9 capture); without, the bare minimum of the brief.
+    """
+    frame = rich_frame((2, 9), seed, n_bodies=40, n_markers=0, rb_markers=4, force_plates=False)
+    bodies = frame["rigid_bodies"]
     frame["skeletons"] = []
+    frame["unlabeled_markers"] = []
+    frame["labeled_markers"] = [
+        {"model_id": rb["id"], "marker_id": k + 1, "position": p, "size": rb["marker_sizes"][k],
+         "params": 0x02 | 0x04} for rb in bodies for k, p in enumerate(rb["markers"])]
+    frame["marker_sets"] = ([{"name": f"Rigid Body {rb['id']}", "markers": rb["markers"]} for rb in bodies]
+                            + [{"name": "all", "markers": [p for rb in bodies for p in rb["markers"]]}]
+                            if with_marker_sets else [])
     return frame
 
 

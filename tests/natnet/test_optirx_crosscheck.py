@@ -50,8 +50,17 @@ def test_encoder_made_2x_frames_agree_with_optirx(version, seed):
     assert_same_as_optirx(natnet.encode(frame, version), version)
 
 
-def test_large_29_frame_agrees_with_optirx():
-    assert_same_as_optirx(natnet.encode(large_29_frame(), (2, 9)), (2, 9))
+@pytest.mark.parametrize("with_marker_sets", [True, False])
+def test_large_29_frame_agrees_with_optirx(with_marker_sets):
+    assert_same_as_optirx(natnet.encode(large_29_frame(with_marker_sets=with_marker_sets), (2, 9)), (2, 9))
+
+
+@pytest.mark.parametrize("version", [(2, 5), (2, 9)], ids=lambda v: "%d.%d" % v)
+def test_mixed_marker_counts_agree_with_optirx(version):
+    bodies = [{"id": i, "markers": [[0.1 * i, 0.5, float(k)] for k in range(count)],
+               "marker_ids": list(range(count)), "marker_sizes": [0.25] * count, "tracking_valid": True}
+              for i, count in enumerate([4, 4, 2, 4], start=1)]
+    assert_same_as_optirx(natnet.encode({"message": "FRAMEOFDATA", "rigid_bodies": bodies}, version), version)
 
 
 def test_real_30_frame_as_29_agrees_with_optirx():

@@ -142,3 +142,14 @@ def test_41_unknown_description_type_is_skipped_and_kept():
     with pytest.raises(natnet.NatNetError, match="unknown data description type 42"):
         natnet.decode(natnet.encode({"message": "MODELDEF"}, (3, 0))[:4].replace(b"\x04\x00", b"\x0c\x00")
                       + b"\x01\x00\x00\x00" + (42).to_bytes(4, "little") + b"\x00" * 4, (3, 0))
+
+
+@pytest.mark.parametrize("version", [(2, 5), (2, 9)], ids=lambda v: "%d.%d" % v)
+def test_2x_rigid_bodies_with_different_marker_counts(version):
+    bodies = [{"id": i, "markers": [[float(i), float(k), 0.5] for k in range(count)],
+               "marker_ids": list(range(count)), "marker_sizes": [0.25] * count, "tracking_valid": True}
+              for i, count in enumerate([3, 3, 5, 0, 3], start=1)]
+    packet, decoded = roundtrip({"message": "FRAMEOFDATA", "rigid_bodies": bodies}, version)
+    assert [len(rb["markers"]) for rb in decoded["rigid_bodies"]] == [3, 3, 5, 0, 3]
+    assert_subset(bodies if version >= (2, 6) else [{k: v for k, v in rb.items() if k != "tracking_valid"}
+                                                    for rb in bodies], decoded["rigid_bodies"])

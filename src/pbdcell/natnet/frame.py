@@ -14,7 +14,7 @@ from struct import Struct
 
 from .errors import NatNetError
 from .versions import Layout
-from .wire import I32, VEC3, check_count, cstring, read_cstring
+from .wire import I32, TEXT_ENCODING, TEXT_ERRORS, VEC3, check_count, cstring, read_cstring
 
 RB_RECORD = Struct("<i3f4ffH")       # 3.0+ rigid body, also the 4.1 asset rigid body (38 B)
 RB_HEAD = Struct("<i3f4f")           # id, position, orientation (32 B)
@@ -93,6 +93,10 @@ def _rigid_bodies(data, mv, off, end, n, lay, what):
     if n < 0 or (36 + tail_size) * n > end - off:
         check_count(n, 36 + tail_size, off, end, what)
     blocks = _MARKER_BLOCKS_WITH_PARAMS if with_params else _MARKER_BLOCKS_WITHOUT_PARAMS
+    if n > 1:
+        uniform = _uniform_rigid_bodies(data, mv, off, end, n, with_params)
+        if uniform is not None:
+            return uniform
     bodies = []
     append = bodies.append
     for _ in range(n):
@@ -117,6 +121,42 @@ def _rigid_bodies(data, mv, off, end, n, lay, what):
     return bodies, off
 
 
+def _uniform_rigid_bodies(data, mv, off, end, n, with_params):
+    """2.x rigid bodies that all have as many markers as the first, in one iter_unpack.
+
+    Record k starts where the fixed-size parse puts it exactly when records 0..k-1 had the
+    first one's marker count, so checking every record's count field in order is enough;
+    any other section is left to the record-by-record loop (returns None).
+    """
+    (m,) = I32.unpack_from(data, off + 32)
+    if m < 0 or m > 64:
+        return None
+    st = _UNIFORM_RECORDS.get((m, with_params))
+    if st is None:
+        st = _UNIFORM_RECORDS[(m, with_params)] = Struct(
+            f"<i3f4fi{3 * m}f{m}i{m}f" + ("fH" if with_params else "f"))
+    stop = off + st.size * n
+    if stop > end:
+        return None
+    records = list(st.iter_unpack(mv[off:stop]))
+    if any(r[8] != m for r in records):
+        return None
+    p0, p1, p2 = 9, 9 + 3 * m, 9 + 4 * m     # marker positions, ids, sizes
+    positions = range(p0, p1, 3)
+    if with_params:
+        return [{"id": r[0], "position": [r[1], r[2], r[3]], "orientation": [r[4], r[5], r[6], r[7]],
+                 "mean_error": r[-2], "params": r[-1], "tracking_valid": bool(r[-1] & 1),
+                 "markers": [[r[i], r[i + 1], r[i + 2]] for i in positions],
+                 "marker_ids": list(r[p1:p2]), "marker_sizes": list(r[p2:p2 + m])}
+                for r in records], stop
+    return [{"id": r[0], "position": [r[1], r[2], r[3]], "orientation": [r[4], r[5], r[6], r[7]],
+             "mean_error": r[-1], "params": None, "tracking_valid": None,
+             "markers": [[r[i], r[i + 1], r[i + 2]] for i in positions],
+             "marker_ids": list(r[p1:p2]), "marker_sizes": list(r[p2:p2 + m])}
+            for r in records], stop
+
+
+_UNIFORM_RECORDS: dict[tuple[int, bool], Struct] = {}
 _MARKER_BLOCKS_WITH_PARAMS: dict[int, Struct] = {}
 _MARKER_BLOCKS_WITHOUT_PARAMS: dict[int, Struct] = {}
 
@@ -212,13 +252,16 @@ def decode_frame(data: bytes, off: int, end: int, lay: Layout) -> dict:
         check_count(n, 5, off, end, "marker sets")
     marker_sets = []
     for _ in range(n):
-        name, off = read_cstring(data, off, end, "marker set name")
-        (m,) = I32.unpack_from(data, off)
-        off += 4
+        nul = data.find(b"\0", off, end)  # read_cstring, inlined: one call less per set
+        if nul < 0:
+            read_cstring(data, off, end, "marker set name")  # raises the usual error
+        name = data[off:nul].decode(TEXT_ENCODING, TEXT_ERRORS)
+        (m,) = I32.unpack_from(data, nul + 1)
+        off = nul + 5
         if m < 0 or 12 * m > end - off:
             check_count(m, 12, off, end, f"marker set {name!r}")
         marker_sets.append({"name": name,
-                            "markers": [list(p) for p in VEC3.iter_unpack(mv[off:off + 12 * m])]})
+                            "markers": [[*p] for p in VEC3.iter_unpack(mv[off:off + 12 * m])]})
         off += 12 * m
 
     opens.append(off)
@@ -226,7 +269,7 @@ def decode_frame(data: bytes, off: int, end: int, lay: Layout) -> dict:
     off += step
     if n < 0 or 12 * n > end - off:
         check_count(n, 12, off, end, "unlabeled markers")
-    unlabeled = [list(p) for p in VEC3.iter_unpack(mv[off:off + 12 * n])]
+    unlabeled = [[*p] for p in VEC3.iter_unpack(mv[off:off + 12 * n])]
     off += 12 * n
 
     opens.append(off)

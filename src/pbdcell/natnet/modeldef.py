@@ -49,7 +49,7 @@ def _rigid_body(data, off, end, lay):
         (n,) = I32.unpack_from(data, off)
         off += 4
         check_count(n, 16, off, end, f"rigid body {name!r} markers")
-        positions = [list(p) for p in VEC3.iter_unpack(memoryview(data)[off:off + 12 * n])]
+        positions = [[*p] for p in VEC3.iter_unpack(memoryview(data)[off:off + 12 * n])]
         off += 12 * n
         labels = struct.unpack_from(f"<{n}i", data, off)
         off += 4 * n
