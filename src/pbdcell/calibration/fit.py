@@ -46,7 +46,7 @@ def _edge_diagnostics(edge: PreparedEdge, abscissa: np.ndarray) -> EdgeDiagnosti
     )
 
 
-def _warnings(diag_x: EdgeDiagnostics, diag_y: EdgeDiagnostics, *, method, model, angle_deg, angle_sigma_deg,
+def _warnings(diag_x: EdgeDiagnostics, diag_y: EdgeDiagnostics, *, model, angle_deg, angle_sigma_deg,
               z, perpendicular_z, chi2_per_dof) -> list[str]:
     found = []
     for name, d in (("X", diag_x), ("Y", diag_y)):
@@ -74,6 +74,23 @@ def _warnings(diag_x: EdgeDiagnostics, diag_y: EdgeDiagnostics, *, method, model
             "check that they follow the two edges that meet at the origin"
         )
     return found
+
+
+def _starting_frame(edge_x: PreparedEdge, edge_y: PreparedEdge):
+    """(corner, skew_mm, R, edge angle) from the two separate lines: where Gauss-Newton starts."""
+    cos_angle = abs(float(edge_x.line.direction @ edge_y.line.direction))
+    if cos_angle > np.cos(np.radians(MIN_EDGE_ANGLE_DEG)):
+        raise CalibrationError(
+            f"the X and Y traces are parallel or collinear (within {np.degrees(np.arccos(min(cos_angle, 1.0))):.1f} deg); "
+            "trace the two edges that meet at the corner"
+        )
+    corner, skew_mm = closest_approach(edge_x.line, edge_y.line)
+    x_direction = orient_away_from(edge_x.line, edge_x.points, corner).direction
+    y_direction = orient_away_from(edge_y.line, edge_y.points, corner).direction
+    z_axis = np.cross(x_direction, y_direction)
+    z_axis /= np.linalg.norm(z_axis)
+    R = np.column_stack([x_direction, np.cross(z_axis, x_direction), z_axis])
+    return corner, skew_mm, R, float(np.arccos(np.clip(x_direction @ y_direction, -1.0, 1.0)))
 
 
 def fit_user_frame(
@@ -119,19 +136,7 @@ def fit_user_frame(
     edge_x = prepare_edge(x_line, "X line", options)
     edge_y = prepare_edge(y_line, "Y line", options)
 
-    cos_angle = abs(float(edge_x.line.direction @ edge_y.line.direction))
-    if cos_angle > np.cos(np.radians(MIN_EDGE_ANGLE_DEG)):
-        raise CalibrationError(
-            f"the X and Y traces are parallel or collinear (within {np.degrees(np.arccos(min(cos_angle, 1.0))):.1f} deg); "
-            "trace the two edges that meet at the corner"
-        )
-    corner0, skew_mm = closest_approach(edge_x.line, edge_y.line)
-    line_x = orient_away_from(edge_x.line, edge_x.points, corner0)
-    line_y = orient_away_from(edge_y.line, edge_y.points, corner0)
-    z_axis = np.cross(line_x.direction, line_y.direction)
-    z_axis /= np.linalg.norm(z_axis)
-    R0 = np.column_stack([line_x.direction, np.cross(z_axis, line_x.direction), z_axis])
-    alpha0 = float(np.arccos(np.clip(line_x.direction @ line_y.direction, -1.0, 1.0)))
+    corner0, skew_mm, R0, alpha0 = _starting_frame(edge_x, edge_y)
     sigmas = dict(sigma_x_mm=edge_x.sigma_mm, sigma_y_mm=edge_y.sigma_mm)
 
     free_fit = corner_model.fit_corner(edge_x.points, edge_y.points, corner0=corner0, R0=R0, alpha0_rad=alpha0,
@@ -164,12 +169,10 @@ def fit_user_frame(
     diag_x = _edge_diagnostics(edge_x, (edge_x.points - frame_fit.corner_mocap_mm) @ R[:, 0])
     diag_y = _edge_diagnostics(edge_y, (edge_y.points - frame_fit.corner_mocap_mm) @ y_direction)
     angle_deg, angle_sigma_deg = float(np.degrees(free_fit.edge_angle_rad)), float(np.degrees(angle_sigma))
-    warnings = _warnings(diag_x, diag_y, method=method, model=frame_fit.model, angle_deg=angle_deg,
+    warnings = _warnings(diag_x, diag_y, model=frame_fit.model, angle_deg=angle_deg,
                          angle_sigma_deg=angle_sigma_deg, z=z, perpendicular_z=perpendicular_z,
                          chi2_per_dof=free_fit.chi2_per_dof)
     diagnostics = FitDiagnostics(diag_x, diag_y, frame_fit.model, float(z), skew_mm, frame_fit.chi2_per_dof,
                                  tuple(warnings))
-    for array in (origin, R):
-        array.setflags(write=False)
     return UserFrameFit(origin, R, angle_deg, angle_sigma_deg, method, float(tip_radius), float(cuboid_height),
                         uncertainty, diagnostics)

@@ -73,6 +73,10 @@ class UserFrameFit:
     uncertainty: FrameUncertainty
     diagnostics: FitDiagnostics
 
+    def __post_init__(self):
+        self.origin_mocap_mm.setflags(write=False)
+        self.R_mocap_from_user.setflags(write=False)
+
     @property
     def origin(self) -> np.ndarray:
         return self.origin_mocap_mm

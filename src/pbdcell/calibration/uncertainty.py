@@ -55,6 +55,11 @@ class FrameUncertainty:
     edge_angle_sigma_deg: float
     noise_sigma_mm: np.ndarray  # per-axis noise of the X line and the Y line
 
+    def __post_init__(self):
+        for value in vars(self).values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
     def to_json(self) -> dict:
         return {
             "origin_covariance_mocap_mm2": self.origin_covariance_mocap_mm2.tolist(),
