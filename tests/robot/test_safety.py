@@ -85,7 +85,7 @@ def test_out_of_reach_when_the_user_frame_is_far_from_the_base():
     far = dataclasses.replace(LIMITS, user_frame_in_base=(1600.0, 0.0, 400.0, 0.0, 0.0, 0.0))
     found = check_plan(s_seam_plan(), far)
     assert {r.rule for r in found} == {"reach"}
-    assert "beyond the arm's reach" in found[0].reason
+    assert "beyond the arm" in found[0].reason
 
 
 def test_joint_limits_count_as_reach():
@@ -129,3 +129,11 @@ def test_bad_limits_are_an_error():
         Limits(workspace_min_mm=(0, 0, 0), workspace_max_mm=(0, 1, 1))
     with pytest.raises(SafetyError, match="positive"):
         Limits(max_speed_mm_s=0)
+
+
+def test_numbers_the_records_cannot_carry():
+    limits = dataclasses.replace(LIMITS, user_frame_in_base=(3.0e6, 0.0, 0.0, 0.0, 0.0, 0.0))
+    # Far beyond reach anyway; the codec limit is reported only when nothing else is.
+    assert {r.rule for r in check_plan(s_seam_plan(), limits)} == {"reach"}
+    from pbdcell.robot.safety import _encoding_refusals
+    assert _encoding_refusals(s_seam_plan(), limits)[0].reason.startswith("cannot be sent as plan records")

@@ -86,6 +86,12 @@ def wrist_centre(flange_pose: np.ndarray) -> np.ndarray:
     return flange_pose[:3, 3] - WRIST_TO_FLANGE_MM * flange_pose[:3, 2]
 
 
+def wrist_distance_from_shoulder(wrist_mm) -> float:
+    """Distance (mm) of the wrist centre from the axis-2 centre turned towards it (front reach)."""
+    wx, wy, wz = (float(v) for v in wrist_mm)
+    return float(np.hypot(np.hypot(wx, wy) - SHOULDER_OFFSET_MM, wz - SHOULDER_HEIGHT_MM))
+
+
 def _wrap_deg(angle_deg: np.ndarray) -> np.ndarray:
     return (np.asarray(angle_deg) + 180.0) % 360.0 - 180.0
 

@@ -19,6 +19,8 @@ from pbdcell.errors import PbdError
 from pbdcell.robot import kinematics
 from pbdcell.robot.frames import invert, pose_from_pos
 from pbdcell.robot.motion import MotionError, move_elements
+from pbdcell.robot.plan_records import plan_to_records
+from pbdcell.robot.records import RecordError
 
 MOVE_TYPES = ("joint", "linear", "circular")
 
@@ -164,11 +166,10 @@ def _reach_refusal(index: int, points: np.ndarray, fractions: np.ndarray, start_
         flange = base_from_user @ user_from_tool @ flange_from_tool
         if kinematics.solutions_within(flange, limits.joint_limits):
             continue
-        wrist = kinematics.wrist_centre(flange)
-        shoulder = np.array([0.0, 0.0, kinematics.SHOULDER_HEIGHT_MM])
-        distance = float(np.linalg.norm(wrist - shoulder))
+        distance = kinematics.wrist_distance_from_shoulder(kinematics.wrist_centre(flange))
         why = ("no joint solution within the NS-16 joint limits" if kinematics.inverse(flange)
-               else f"wrist centre {distance:.0f} mm from the shoulder, beyond the arm's reach")
+               else f"wrist centre {distance:.0f} mm from the shoulder, beyond the arm's "
+                    f"{kinematics.WRIST_REACH_MM:.0f} mm")
         return Refusal(index, "reach", f"at {np.round(point, 3).tolist()} mm (user frame): {why}")
     return None
 
@@ -204,7 +205,18 @@ def check_plan(plan: dict, limits: Limits = Limits()) -> list[Refusal]:
             if refusal is not None:
                 refusals.append(refusal)
         previous, position, orientation = move, np.asarray(move["to"], dtype=float), end_zyz
+    if not refusals:
+        refusals += _encoding_refusals(plan, limits)
     return refusals
+
+
+def _encoding_refusals(plan: dict, limits: Limits) -> list[Refusal]:
+    """What the record codec cannot carry (a number beyond a PDL2 INTEGER, ...)."""
+    try:
+        plan_to_records(plan, limits.user_frame_in_base)
+    except RecordError as error:
+        return [Refusal(-1, "malformed", f"cannot be sent as plan records: {error}")]
+    return []
 
 
 def _schema_refusals(plan: dict) -> list[Refusal]:

@@ -12,6 +12,11 @@ Retentive state (plan tag, last executed move, position) lives in
 `<root>/.controller-state.json`, like saved PDL2 variables, so a restarted controller
 resumes the plan it was running.
 
+Events (`on_event` / `add_listener`, one dict each, key "event"): started, stopped,
+connected, disconnected (reason), program_loaded (mode, count, ...), executing and
+executed (mode, seq, count), done (mode, count), halted (reason, last_executed),
+error (seq, reason).
+
 `pbdcell sim-robot [--ftp-port P] [--tcp-port Q] [--root DIR] [--trace-out FILE]`
 """
 from __future__ import annotations
@@ -186,6 +191,12 @@ class SimController:
         self.last_executed = move["seq"]
         self._save_state()
         return None
+
+    def status(self) -> dict:
+        """Plain data for a state display: plan, last executed move, TCP position (user frame)."""
+        return {"plan_tag": self.plan_tag, "last_executed": self.last_executed,
+                "position_mm": list(self.position_mm), "orientation_zyz_deg": self.orientation_zyz,
+                "ftp_port": self.ftp_port, "tcp_port": self.tcp_port}
 
     def trace(self, dt_s: float = 0.01) -> dict:
         """Tool-centre path of everything executed (user frame, mm) and where the torch was on."""
