@@ -54,3 +54,14 @@ def test_bad_edge_name(setup):
 
     with pytest.raises(CalibrationError, match="edge must be 'x' or 'y'"):
         verify_edge(setup[1].x_line, setup[0], "z")
+
+
+def test_a_non_square_frame_verifies_its_y_edge_at_the_measured_angle():
+    config = SyntheticTest(edge_angle_deg=87.0, tip_radius_mm=3.0, cuboid_height_mm=50.0)
+    calibration = synthetic_trial(config, np.random.default_rng(61))
+    frame = fit_user_frame(calibration.x_line, calibration.y_line, tip_radius=3.0, cuboid_height=50.0).to_json()
+    assert frame["diagnostics"]["edge_model"] == "free"
+    again = synthetic_trial(config, np.random.default_rng(61))
+    report = verify_edge(again.y_line, frame, "y")
+    assert report["within_tolerance"] and report["direction_error_deg"] < 0.1
+    assert not verify_edge(again.y_line, frame, "y", edge_angle_deg=90.0)["within_tolerance"]

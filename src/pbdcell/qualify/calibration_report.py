@@ -10,6 +10,7 @@ from typing import Callable
 
 import numpy as np
 
+from pbdcell.calibration.corner_model import FREE, PERPENDICULAR
 from pbdcell.calibration.montecarlo import (
     BOUND,
     BOUND_FREE,
@@ -48,7 +49,7 @@ def run_calibration_qualification(
     done = 0
     rng = np.random.default_rng(seed)
 
-    def run(config, n, label, methods=METHODS):
+    def run(config, n, label, bound_models=(PERPENDICULAR, FREE)):
         nonlocal done
         start = done
 
@@ -56,7 +57,7 @@ def run_calibration_qualification(
             if progress:
                 progress(start + i, total, label)
 
-        errors = simulate(config, n, rng.spawn(1)[0], methods=methods, on_trial=on_trial)
+        errors = simulate(config, n, rng.spawn(1)[0], methods=METHODS, bound_models=bound_models, on_trial=on_trial)
         done = start + n
         return errors
 
@@ -67,7 +68,9 @@ def run_calibration_qualification(
         raw[reading] = run(config, trials, f"published test, sigma 1 mm {reading}")
         readings[reading] = {"test": asdict(config), "summary": summarize(raw[reading])}
     non_square = base.with_(edge_angle_deg=NON_SQUARE_ANGLE_DEG)
-    non_square_summary = summarize(run(non_square, sensitivity_trials, f"edges at {NON_SQUARE_ANGLE_DEG:g} deg"))
+    # the square-corner bound does not describe a non-square corner: only the free model's
+    non_square_summary = summarize(run(non_square, sensitivity_trials, f"edges at {NON_SQUARE_ANGLE_DEG:g} deg",
+                                       bound_models=(FREE,)))
     sensitivity = []
     for parameter, value, config in sensitivity_configs(base):
         summary = summarize(run(config, sensitivity_trials, f"sensitivity {parameter} = {value:g}"))
@@ -116,7 +119,7 @@ def format_table(report: dict) -> str:
     ns = report["non_square"]
     lines += ["", f"Edges at {ns['test']['edge_angle_deg']:g} deg (1 mm 3-D RMS, {report['sensitivity_trials']} trials):"]
     for name, title in ROWS:
-        if name == BOUND:  # the square-corner bound does not apply to a non-square corner
+        if name not in ns["summary"]:
             continue
         lines.append(f"{'':<16} {title:<24} {_cell(ns['summary'], name, 'origin_mm', 3):>26} "
                      f"{_cell(ns['summary'], name, 'x_axis_deg', 4):>28}")
