@@ -47,8 +47,12 @@ class Executions:
                         flag.set()
 
     def when(self, seq: int) -> threading.Event:
+        """An event set once move `seq` has been executed (already set if it has)."""
         flag = threading.Event()
-        self.reached[seq] = flag
+        with self.lock:
+            self.reached[seq] = flag
+            if self.seqs and max(self.seqs) >= seq:
+                flag.set()
         return flag
 
 
@@ -263,3 +267,24 @@ def test_ftp_run_halts_when_the_interlock_drops(tmp_path):
     assert isinstance(outcome["result"], records.Halted)
     assert outcome["result"].reason == "stopped by command"
     assert len(executions.seqs) < 30 and executions.seqs == list(range(1, len(executions.seqs) + 1))
+
+
+def test_lost_link_halts_the_controller(tmp_path):
+    """The gateway vanishes mid-plan: the controller finishes the move in hand and runs nothing queued."""
+    from pbdcell.robot.stream_protocol import StreamSender
+    plan = many_moves_plan(20)
+    executions = Executions()
+    disconnected = threading.Event()
+    with SimController(tmp_path, min_move_s=0.05, on_event=executions) as sim:
+        sim.add_listener(lambda m: m["event"] == "disconnected" and disconnected.set())
+        sender = StreamSender(plan_to_records(plan), window=10)
+        with socket.create_connection(("127.0.0.1", sim.tcp_port)) as link:
+            link.sendall(sender.connection_made())
+            sender.receive_data(link.recv(4096))           # READY
+            link.sendall(sender.data_to_send())            # ten moves queued at once
+            assert executions.when(1).wait(10)
+        assert disconnected.wait(10)
+        executed_at_drop = len(executions.seqs)
+        threading.Event().wait(0.3)                        # time for six more moves, were it running
+        assert len(executions.seqs) == executed_at_drop <= 3
+        assert sim.status()["last_executed"] == executed_at_drop
