@@ -1,15 +1,14 @@
-"""Known PDL2 names: the caputomarco grammar's lists (data/pdl2-names.json, MIT) plus ours.
+"""Known PDL2 names: the grammar's lists (known_names.py, MIT) plus a few of ours.
 
-The JSON lists system variables (without `$`), built-in routines and constants, and
-keywords (some multi-word, e.g. "MOVE LINEAR"). `LANGUAGE_WORDS` adds operators and
-literals every PDL2 program uses that the grammar matches elsewhere, and `C4G_WORDS`
-the C4G-only routine named in pdl2.md section 1.10.
+`LANGUAGE_WORDS` adds operators and literals every PDL2 program uses that the grammar
+matches by other rules, `TYPE_WORDS` the data types, and `C4G_WORDS` the C4G-only
+routine named in pdl2.md section 1.10.
 """
 from __future__ import annotations
 
-import json
 from functools import lru_cache
-from importlib import resources
+
+from pbdcell.pdl2 import known_names
 
 LANGUAGE_WORDS = frozenset({"TRUE", "FALSE", "ON", "OFF", "AND", "OR", "NOT", "MOD", "DIV", "XOR", "VIA", "FILE",
                             "DOWNTO", "ALONG", "OF", "ARM", "NL"})
@@ -19,24 +18,17 @@ TYPE_WORDS = frozenset({"INTEGER", "REAL", "BOOLEAN", "STRING", "VECTOR", "POSIT
 
 
 @lru_cache(maxsize=1)
-def _data() -> dict:
-    text = resources.files("pbdcell.pdl2").joinpath("data/pdl2-names.json").read_text(encoding="utf-8")
-    return json.loads(text)
-
-
-@lru_cache(maxsize=1)
 def system_variables() -> frozenset[str]:
     """Predefined `$` variables, upper case, without the `$`."""
-    return frozenset(name.upper() for name in _data()["system_variables"])
+    return frozenset(known_names.SYSTEM_VARIABLES.upper().split())
 
 
 @lru_cache(maxsize=1)
 def builtins() -> frozenset[str]:
-    return frozenset(name.upper() for name in _data()["builtins"]) | C4G_WORDS
+    return frozenset(known_names.BUILTINS.upper().split()) | C4G_WORDS
 
 
 @lru_cache(maxsize=1)
 def keywords() -> frozenset[str]:
-    """Single words of the grammar's keywords (multi-word entries split)."""
-    words = {word.upper() for entry in _data()["keywords"] for word in entry.split()}
-    return frozenset(words | LANGUAGE_WORDS | TYPE_WORDS)
+    """Single words of the grammar's keywords (multi-word entries split), ours added."""
+    return frozenset(known_names.KEYWORDS.upper().split()) | LANGUAGE_WORDS | TYPE_WORDS

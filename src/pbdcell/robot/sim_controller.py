@@ -144,7 +144,8 @@ class SimController:
         handler = type("PlanPickup", (_PlanPickup,), {"controller": self, "authorizer": authorizer,
                                                       "banner": "pbdcell simulated C5G"})
         try:
-            self._ftp = FTPServer((HOST, ftp_port), handler, ioloop=IOLoop())   # own loop: several controllers per process
+            # An IOLoop of its own: several controllers may run in one process (tests, restarts).
+            self._ftp = FTPServer((HOST, ftp_port), handler, ioloop=IOLoop())
         except OSError as error:
             self._tcp.close()
             raise SimControllerError(f"cannot listen on FTP {HOST}:{ftp_port}: {error}") from None
@@ -162,7 +163,7 @@ class SimController:
     def stop(self) -> None:
         """Close both servers and drop any connection (like a controller power-off)."""
         self._stopping.set()
-        for thread in self._threads:
+        for thread in list(self._threads):
             thread.join(timeout=5)
         self._threads.clear()
         self._emit("stopped")
