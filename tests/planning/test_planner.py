@@ -28,7 +28,7 @@ def form_errors(programmed, truth):
     return truth.distance_to(along_programmed).max(), programmed.distance_to(truth.sample(0.1)).max()
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", range(6))
 def test_s_seam_with_mocap_noise_is_at_most_12_motions_within_tolerance_end_to_end(seed):
     truth = s_seam(start=(40, -30, 0), direction_deg=15 * seed)
     script = DemoScript(start=(0, 0, 120), seed=seed).demonstrate(truth)

@@ -15,7 +15,7 @@ from pbdcell.errors import PbdError
 from pbdcell.planning.fitting import fit_lines_and_arcs, max_deviation
 from pbdcell.planning.plan_moves import MoveSettings, SeamFit, plan_moves
 from pbdcell.planning.plan_schema import PLAN_FORMAT_VERSION, PLAN_SCHEMA_ID
-from pbdcell.planning.segmentation import SeamCommand, SegmentationRules, segment_track
+from pbdcell.planning.segmentation import SeamCommand, SeamSpan, SegmentationRules, segment_track
 from pbdcell.planning.smoothing import (attach_ends, collapse_ends, noise_sigma_mm, resample_uniform, smoothed_positions,
                                         smoothing_gain, thin_polyline)
 
@@ -81,6 +81,57 @@ def _fit_tolerance(settings: PlannerSettings, sigma_smoothed_mm: float, warnings
     return max(settings.tolerance_mm - margin, 0.5 * settings.tolerance_mm)
 
 
+@dataclass(frozen=True)
+class SmoothedSeams:
+    """The demonstration up to the fit: each seam's smoothed path, and what it took."""
+
+    spans: list[SeamSpan]            # one per path
+    paths: list[np.ndarray]          # (K, 3) smoothed seam paths, user frame, mm
+    fit_tolerance_mm: float          # the bound the fit must keep to against them
+    work_z_mm: float | None
+    frames: int
+    t_range_s: tuple[float, float]
+    warnings: list[str]
+
+
+def smoothed_seams(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation,
+                   settings: PlannerSettings | None = None,
+                   commands: Iterable[SeamCommand] = ()) -> SmoothedSeams:
+    """Check the input, find the seams and smooth each: everything before the fit."""
+    settings = settings or PlannerSettings()
+    t, p_mocap = _check_demonstration(tip_t_s, tip_mocap_mm)
+    origin, R = _check_frame(frame_origin, frame_rotation)
+    p_user = (p_mocap - origin) @ R
+    rules = settings.segmentation
+    track = resample_uniform(t, p_user, rules.max_gap_s)
+    segmentation = segment_track(track, rules, commands)
+    warnings = list(segmentation.warnings)
+    sigma_smoothed = float(np.linalg.norm(noise_sigma_mm(track))) * smoothing_gain(settings.smoothing_window_s,
+                                                                                   track.dt_s)
+    fit_tolerance = _fit_tolerance(settings, sigma_smoothed, warnings)
+
+    spans, paths = [], []
+    for span in segmentation.spans:
+        # Each seam is smoothed on its own (with its rests): the air motion around it
+        # must not bend its ends.
+        context = span.context_s or (span.t_start_s, span.t_end_s)
+        part = track.between(*context)
+        inside = (part.t_s >= span.t_start_s) & (part.t_s <= span.t_end_s) & (part.run >= 0)
+        smooth = smoothed_positions(part, settings.smoothing_window_s)[inside]
+        if len(smooth) and span.start_mm is not None:
+            smooth = attach_ends(smooth, span.start_mm, span.end_mm, 2.0 * fit_tolerance)
+        elif len(smooth):
+            smooth = collapse_ends(smooth, fit_tolerance)
+        path = thin_polyline(smooth, 0.5 * fit_tolerance)
+        if len(path) < 2 or np.max(np.linalg.norm(path - path[0], axis=1)) < fit_tolerance:
+            warnings.append(f"the seam at t={span.t_start_s:.2f}..{span.t_end_s:.2f} s has no tracked motion: skipped")
+            continue
+        spans.append(span)
+        paths.append(path)
+    return SmoothedSeams(spans, paths, fit_tolerance, segmentation.work_z_mm, len(t), (float(t[0]), float(t[-1])),
+                         warnings)
+
+
 def plan_demonstration(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation,
                        settings: PlannerSettings | None = None, *,
                        commands: Iterable[SeamCommand] = (), demonstration_id: str | None = None,
@@ -90,34 +141,14 @@ def plan_demonstration(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation,
     `tip_mocap_mm` (N, 3) in the mocap frame at times `tip_t_s` (N,), strictly
     increasing; rows with NaN are occluded frames. The frame maps user to mocap
     coordinates: p_mocap = frame_origin + frame_rotation @ p_user. `commands` are UI
-    start/stop events in demonstration time.
+    start/stop events in demonstration time. Raises DemonstrationError for input it
+    cannot use.
     """
     settings = settings or PlannerSettings()
-    t, p_mocap = _check_demonstration(tip_t_s, tip_mocap_mm)
-    origin, R = _check_frame(frame_origin, frame_rotation)
-    p_user = (p_mocap - origin) @ R
-    rules = settings.segmentation
-    track = resample_uniform(t, p_user, rules.max_gap_s)
-    segmentation = segment_track(track, rules, commands)
-    warnings = list(segmentation.warnings)
-
-    sigma_smoothed = float(np.linalg.norm(noise_sigma_mm(track))) * smoothing_gain(settings.smoothing_window_s,
-                                                                                   track.dt_s)
-    fit_tolerance = _fit_tolerance(settings, sigma_smoothed, warnings)
-
+    seams_found = smoothed_seams(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation, settings, commands)
+    fit_tolerance, warnings = seams_found.fit_tolerance_mm, list(seams_found.warnings)
     fits: list[SeamFit] = []
-    for span in segmentation.spans:
-        # Each seam is smoothed on its own: the air motion around it must not bend its ends.
-        part = track.between(span.t_start_s, span.t_end_s)
-        smooth = smoothed_positions(part, settings.smoothing_window_s)[part.run >= 0]
-        if len(smooth) and span.start_mm is not None:
-            smooth = attach_ends(smooth, span.start_mm, span.end_mm, 2.0 * fit_tolerance)
-        elif len(smooth):
-            smooth = collapse_ends(smooth, fit_tolerance)
-        path = thin_polyline(smooth, 0.5 * fit_tolerance)
-        if len(path) < 2 or np.max(np.linalg.norm(path - path[0], axis=1)) < fit_tolerance:
-            warnings.append(f"the seam at t={span.t_start_s:.2f}..{span.t_end_s:.2f} s has no tracked motion: skipped")
-            continue
+    for span, path in zip(seams_found.spans, seams_found.paths):
         primitives = fit_lines_and_arcs(path, fit_tolerance, arcs=settings.arcs,
                                         max_arc_sweep_deg=settings.max_arc_sweep_deg)
         fits.append(SeamFit(f"seam-{len(fits) + 1}", primitives, max_deviation(primitives, path),
@@ -132,13 +163,14 @@ def plan_demonstration(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation,
         "schema": PLAN_SCHEMA_ID,
         "version": PLAN_FORMAT_VERSION,
         "units": {"length": "mm", "angle": "deg", "speed": "mm/s"},
-        "user_frame": {"calibration_id": calibration_id, "origin_mocap_mm": origin.tolist(),
-                       "R_mocap_from_user": R.tolist()},
-        "demonstration": {"id": demonstration_id, "frames": int(len(t)),
-                          "t_start_s": float(t[0]), "t_end_s": float(t[-1])},
+        "user_frame": {"calibration_id": calibration_id,
+                       "origin_mocap_mm": np.asarray(frame_origin, dtype=float).tolist(),
+                       "R_mocap_from_user": np.asarray(frame_rotation, dtype=float).tolist()},
+        "demonstration": {"id": demonstration_id, "frames": seams_found.frames,
+                          "t_start_s": seams_found.t_range_s[0], "t_end_s": seams_found.t_range_s[1]},
         "tolerance_mm": settings.tolerance_mm,
         "settings": _jsonable(asdict(settings)),
-        "work_z_mm": None if segmentation.work_z_mm is None else round(segmentation.work_z_mm, 4),
+        "work_z_mm": None if seams_found.work_z_mm is None else round(seams_found.work_z_mm, 4),
         "moves": moves,
         "seams": seams,
         "warnings": warnings,

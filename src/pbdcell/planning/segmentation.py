@@ -77,6 +77,9 @@ class SeamSpan:
     # rest, a better end point than any single smoothed sample. None for commands.
     start_mm: np.ndarray | None = None
     end_mm: np.ndarray | None = None
+    # What smoothing may look at around the span: the whole of both rests, so that the
+    # filter is centred at the seam's ends, not extrapolating there. None: the span.
+    context_s: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -207,7 +210,8 @@ def segment_track(track: Track, rules: SegmentationRules = SegmentationRules(),
             # From the middle of the first rest to the middle of the last: the tip is
             # surely at the rest point there, and the approach and lift stay out.
             spans.append(SeamSpan(float(t[(a1 + b1) // 2]), float(t[(a2 + b2) // 2]), "gesture",
-                                  np.median(smooth[a1:b1 + 1], axis=0), np.median(smooth[a2:b2 + 1], axis=0)))
+                                  np.median(smooth[a1:b1 + 1], axis=0), np.median(smooth[a2:b2 + 1], axis=0),
+                                  (float(t[a1]), float(t[b2]))))
         _warn_about_long_gaps(track, height, rules, warnings)
 
     commanded = _command_spans(commands, float(t[-1]), warnings)
