@@ -1,0 +1,184 @@
+"""Every access rule of the cell router, each tested with a client that breaks it.
+
+Each forbidden message is followed, on the same session, by one the rule allows; once
+the allowed one has arrived, the forbidden one would have too (one link delivers in
+order), so its absence is a refusal, not a race.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import zenoh
+
+from tests.acl.conftest import CELL, wait_until
+
+SERVICES = ("capture", "tracker", "calibrator", "planner", "robot-gateway", "ui", "sim", "sim-robot")
+
+
+class Inbox:
+    """A subscription collecting the keys it receives."""
+
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self.keys: list[str] = []
+        self.sub = session.declare_subscriber(key, lambda s: self.keys.append(str(s.key_expr)))
+
+    def wait_for(self, key: str) -> bool:
+        return wait_until(lambda: key in self.keys)
+
+
+@pytest.fixture(scope="module")
+def ui(secured_router):
+    with secured_router.open("ui") as session:
+        yield session
+
+
+@pytest.fixture(scope="module")
+def everything(ui):
+    """The UI watching the whole cell: whatever reaches the router and is routed, it sees."""
+    return Inbox(ui, f"pbd/{CELL}/**")
+
+
+# --- authentication -------------------------------------------------------------------
+
+@pytest.mark.parametrize("user, password", [(None, None), ("capture", "wrong"), ("intruder", "x"), ("capture", "")],
+                         ids=["anonymous", "wrong-password", "unknown-user", "empty-password"])
+def test_a_client_without_valid_credentials_is_refused(secured_router, user, password):
+    with pytest.raises(zenoh.ZError):
+        secured_router.open(user, password if user is None else password).close()
+
+
+# --- each service publishes only its own keys -------------------------------------------
+
+@pytest.mark.parametrize("service", SERVICES)
+def test_a_service_reaches_others_only_on_its_own_keys(secured_router, everything, service):
+    other = "planner" if service != "planner" else "capture"
+    own, foreign, command = (f"pbd/{CELL}/{service}/probe", f"pbd/{CELL}/{other}/from-{service}",
+                             f"pbd/{CELL}/robot-gateway/cmd/start")
+    with secured_router.open(service) as session:
+        session.put(foreign, b"spoofed")
+        if service != "robot-gateway":
+            session.put(command, b"start")
+        session.put(own, b"mine")
+        assert everything.wait_for(own), f"{service}'s own key never arrived: the positive control failed"
+    assert foreign not in everything.keys
+    if service != "robot-gateway":
+        assert command not in everything.keys
+
+
+def test_the_plant_side_may_publish_nothing(secured_router, everything):
+    with secured_router.open("plant") as plant, secured_router.open("capture") as capture:
+        forbidden = (f"pbd/{CELL}/plant/from-plant", f"pbd/{CELL}/ui/from-plant",
+                     f"pbd/{CELL}/robot-gateway/cmd/from-plant")
+        for key in forbidden:
+            plant.put(key, b"x")
+        marker = f"pbd/{CELL}/capture/after-plant"
+        # plant's puts went first; wait for an allowed put to pass, then look.
+        capture.put(marker, b"x")
+        assert everything.wait_for(marker)
+    assert not set(forbidden) & set(everything.keys)
+
+
+# --- health tokens cannot be spoofed ----------------------------------------------------
+
+def test_a_service_cannot_declare_another_services_health_token(secured_router, ui):
+    with secured_router.open("capture") as capture:
+        spoof = capture.liveliness().declare_token(f"pbd/{CELL}/health/planner")
+        own = capture.liveliness().declare_token(f"pbd/{CELL}/health/capture")
+
+        def alive() -> set[str]:
+            return {str(r.ok.key_expr) for r in ui.liveliness().get(f"pbd/{CELL}/health/*", timeout=2.0) if r.ok}
+
+        assert wait_until(lambda: f"pbd/{CELL}/health/capture" in alive())
+        assert f"pbd/{CELL}/health/planner" not in alive()
+        spoof.undeclare()
+        own.undeclare()
+
+
+# --- commands: the UI only ----------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def planner_commands(secured_router):
+    """A planner serving one command; `asked` counts the queries that reached it."""
+    asked: list[str] = []
+    with secured_router.open("planner") as session:
+        def answer(query: zenoh.Query) -> None:
+            asked.append(str(query.key_expr))
+            query.reply(query.key_expr, b"done")
+
+        queryable = session.declare_queryable(f"pbd/{CELL}/planner/cmd/**", answer)
+        yield asked
+        queryable.undeclare()
+
+
+def replies(session: zenoh.Session, key: str) -> list[bytes]:
+    return [r.ok.payload.to_bytes() for r in session.get(key, timeout=2.0) if r.ok is not None]
+
+
+def test_the_ui_commands_a_service(secured_router, ui, planner_commands):
+    assert wait_until(lambda: replies(ui, f"pbd/{CELL}/planner/cmd/status") == [b"done"], 10.0)
+
+
+@pytest.mark.parametrize("user", ["plant", "capture", "tracker", "calibrator", "sim", "sim-robot"])
+def test_nobody_but_the_ui_commands_a_service(secured_router, ui, planner_commands, user):
+    key = f"pbd/{CELL}/planner/cmd/start_demo"
+    assert wait_until(lambda: replies(ui, f"pbd/{CELL}/planner/cmd/status") == [b"done"], 10.0)
+    with secured_router.open(user) as session:
+        assert replies(session, key) == []
+    assert key not in planner_commands
+
+
+def test_the_gateway_may_fetch_plans_but_not_start_demonstrations(secured_router, planner_commands):
+    with secured_router.open("robot-gateway") as gateway:
+        assert wait_until(lambda: replies(gateway, f"pbd/{CELL}/planner/cmd/get_plan") == [b"done"], 10.0)
+        assert replies(gateway, f"pbd/{CELL}/planner/cmd/start_demo") == []
+    assert f"pbd/{CELL}/planner/cmd/start_demo" not in planner_commands
+
+
+# --- reading: exact subscriptions, watchers see everything --------------------------
+
+def test_the_tracker_reads_frames_but_not_the_whole_cell(secured_router):
+    frames_key, status_key = f"pbd/{CELL}/capture/frames", f"pbd/{CELL}/capture/status"
+    with secured_router.open("tracker") as wide_only, secured_router.open("capture") as capture:
+        # A subscription broader than the tracker's rule is denied as a whole.
+        wide = Inbox(wide_only, f"pbd/{CELL}/**")
+        with secured_router.open("tracker") as tracker:
+            frames = Inbox(tracker, frames_key)
+            # Subscriptions take a moment to reach the router: repeat until one frame passes.
+            assert wait_until(lambda: (capture.put(frames_key, b"f") or True) and frames_key in frames.keys, 10.0)
+            capture.put(status_key, b"s")
+            capture.put(frames_key, b"last")
+            assert wait_until(lambda: frames.keys.count(frames_key) >= 2)
+    assert status_key not in frames.keys
+    assert wide.keys == []
+
+
+def test_the_plant_watches_streams_and_health(secured_router):
+    with secured_router.open("plant") as plant, secured_router.open("tracker") as tracker:
+        inbox = Inbox(plant, f"pbd/{CELL}/**")
+        token = tracker.liveliness().declare_token(f"pbd/{CELL}/health/tracker")
+        assert wait_until(lambda: (tracker.put(f"pbd/{CELL}/tracker/tip", b"t") or True)
+                          and f"pbd/{CELL}/tracker/tip" in inbox.keys, 10.0)
+        assert wait_until(lambda: any(r.ok for r in plant.liveliness().get(f"pbd/{CELL}/health/tracker",
+                                                                             timeout=2.0)))
+        token.undeclare()
+
+
+# --- the healthcheck works with each service's own credentials, and only for itself -----
+
+def health(secured_router, user: str, service: str) -> int:
+    env = {**secured_router.env(user)}
+    return subprocess.run([sys.executable, "-m", "pbdcell", "health", service, "--timeout", "3", "-q"],
+                          env=env, capture_output=True).returncode
+
+
+def test_health_probe_sees_its_own_token_only(secured_router):
+    with secured_router.open("calibrator") as calibrator:
+        token = calibrator.liveliness().declare_token(f"pbd/{CELL}/health/calibrator")
+        assert health(secured_router, "calibrator", "calibrator") == 0
+        assert health(secured_router, "plant", "calibrator") == 0
+        # capture may not ask about the calibrator: refused queries find nothing.
+        assert health(secured_router, "capture", "calibrator") == 1
+        token.undeclare()
+    assert wait_until(lambda: health(secured_router, "plant", "calibrator") == 1, 10.0)
