@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import struct
 
-from . import commands, frame, modeldef, sender
+from . import commands, frame_decode, frame_encode, modeldef, sender
 from .errors import NatNetError
 from .messages import MESSAGE_IDS, MESSAGE_NAMES, NAT_FRAMEOFDATA
 from .versions import layout
@@ -53,7 +53,7 @@ def decode(data: bytes, version=(3, 0)) -> dict:
                               f"carries {len(data) - HEADER.size}")
     try:
         if message_id == NAT_FRAMEOFDATA:  # the hot path: skip the dispatch
-            message = frame.decode_frame(data, HEADER.size, end, lay)
+            message = frame_decode.decode_frame(data, HEADER.size, end, lay)
         else:
             message = _decode_payload(name, data, end, lay)
     except struct.error:
@@ -68,7 +68,7 @@ def decode(data: bytes, version=(3, 0)) -> dict:
 
 def _decode_payload(name: str, data: bytes, end: int, lay) -> dict:
     if name == "FRAMEOFDATA":
-        return frame.decode_frame(data, HEADER.size, end, lay)
+        return frame_decode.decode_frame(data, HEADER.size, end, lay)
     if name == "MODELDEF":
         return modeldef.decode_modeldef(data, HEADER.size, end, lay)
     payload = data[HEADER.size:end]
@@ -118,7 +118,7 @@ def encode(message: dict, version=(3, 0)) -> bytes:
 
 def _encode_payload(name: str, message: dict, lay) -> bytes:
     if name == "FRAMEOFDATA":
-        return frame.encode_frame(message, lay)
+        return frame_encode.encode_frame(message, lay)
     if name == "MODELDEF":
         return modeldef.encode_modeldef(message, lay)
     if name == "SERVERINFO":
