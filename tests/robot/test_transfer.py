@@ -288,3 +288,26 @@ def test_lost_link_halts_the_controller(tmp_path):
         threading.Event().wait(0.3)                        # time for six more moves, were it running
         assert len(executions.seqs) == executed_at_drop <= 3
         assert sim.status()["last_executed"] == executed_at_drop
+
+
+def test_stop_while_the_controller_is_down_ends_the_run(tmp_path):
+    plan = many_moves_plan(30)
+    executions = Executions()
+    interlock = armed()
+    states = []
+    sim = SimController(tmp_path, min_move_s=0.02, on_event=executions).start()
+    client = StreamClient("127.0.0.1", sim.tcp_port, plan_to_records(plan), interlock, on_event=states.append,
+                          reconnect_delay_s=0.05)
+    runner = threading.Thread(target=lambda: states.append({"state": "final", "result": client.run()}))
+    try:
+        reached = executions.when(3)
+        runner.start()
+        assert reached.wait(20)
+        sim.stop()                                     # the controller goes away ...
+        interlock.request_stop()                       # ... and the operator presses stop
+        runner.join(10)
+        assert not runner.is_alive()
+    finally:
+        sim.stop()
+    assert states[-1] == {"state": "final", "result": "halted"}
+    assert states[-2]["reason"] == "stop requested while the link was down"

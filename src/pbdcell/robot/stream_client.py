@@ -5,6 +5,11 @@ dropped link or a controller restart, resuming where the controller says it is),
 sends moves only while the interlock permits motion, and sends STOP as soon as it does
 not. Progress goes to `on_event` as dicts: connected, program_loaded, waiting,
 executing (k of n executed), done, error, halted, disconnected.
+
+After a dropped link the controller has halted; the client reconnects and resumes as
+long as the interlock still permits motion (a gateway that wants an operator to re-arm
+after a link loss disarms on the `disconnected` event). A stop requested while the link
+is down ends the run without reconnecting.
 """
 from __future__ import annotations
 
@@ -36,9 +41,12 @@ class StreamClient:
         if self.on_event is not None:
             self.on_event({"state": state, "transport": "socket", **fields})
 
-    def _connect(self) -> socket.socket:
+    def _connect(self) -> socket.socket | None:
+        """A new connection, or None when a stop is requested meanwhile (the arm is halted already)."""
         deadline = time.monotonic() + self.give_up_after_s
         while True:
+            if self.interlock.stop_requested and self.connections:
+                return None
             try:
                 connection = socket.create_connection((self.host, self.port), timeout=2.0)
                 connection.settimeout(5.0)
@@ -70,6 +78,11 @@ class StreamClient:
         """Stream until the controller reports done, an error, or a halt; returns that state."""
         while self.sender.state not in StreamSender.TERMINAL:
             connection = self._connect()
+            if connection is None:
+                self.sender.abandon()
+                self._emit("halted", last_executed=self.sender.last_executed,
+                           reason="stop requested while the link was down")
+                break
             try:
                 self._session(connection)
             finally:

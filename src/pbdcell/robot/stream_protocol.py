@@ -134,6 +134,11 @@ class StreamSender:
     def stop(self) -> bytes:
         return records.encode(Stop(plan_tag=self.header.plan_tag))
 
+    def abandon(self) -> None:
+        """End the run without the controller's word (stopped while the link was down)."""
+        if self.state not in self.TERMINAL:
+            self.state = "halted"
+
     def receive_data(self, data: bytes) -> list:
         events = []
         try:
