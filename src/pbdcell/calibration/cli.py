@@ -15,6 +15,10 @@ from .result import UserFrameFit
 from .traces import parse_trace_csv
 
 
+class CalibrateCommandError(PbdError):
+    """A file the command cannot read or write."""
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pbdcell calibrate",
@@ -36,7 +40,7 @@ def _read(path: Path, label: str) -> np.ndarray:
     try:
         text = path.read_text()
     except OSError as error:
-        raise PbdError(f"{label}: cannot read {path}: {error.strerror}") from None
+        raise CalibrateCommandError(f"{label}: cannot read {path}: {error.strerror}") from None
     _, points = parse_trace_csv(text, source=f"{label} {path}")
     return points
 
@@ -77,7 +81,7 @@ def main(argv: list[str]) -> int:
             try:
                 args.output.write_text(document + "\n")
             except OSError as error:
-                raise PbdError(f"cannot write {args.output}: {error.strerror}") from None
+                raise CalibrateCommandError(f"cannot write {args.output}: {error.strerror}") from None
     except PbdError as error:
         print(f"pbdcell calibrate: error: {error}", file=sys.stderr)
         return 1
