@@ -7,7 +7,7 @@ optirx reads NatNet 2.5-2.9 only, so both decoders get 2.9 packets:
     and the marker sets Motive streams with them (one per rigid body, plus "all"); and the
     same frame without marker sets (rigid bodies and labeled markers only).
 It first checks that both decoders give identical values, then prints packets/s and the
-ratio. Also prints our rate on the real 3.0 frame (optirx cannot read it).
+ratio (timed in alternating short batches, robust to a shared CPU). Also prints our rate on the real 3.0 frame (optirx cannot read it).
 Run: .venv/bin/python bench/natnet_decode.py [--seconds S]
 """
 from __future__ import annotations
@@ -27,7 +27,7 @@ from tests.natnet.natnet_samples import MOTIVE_21, large_29_frame  # noqa: E402
 from tests.natnet.test_optirx_crosscheck import assert_same_as_optirx  # noqa: E402
 
 
-def _batch_size(decode, packet, target_s: float = 0.01) -> int:
+def _batch_size(decode, packet, target_s: float = 0.002) -> int:
     n = 1
     while True:
         start = time.perf_counter()
@@ -38,23 +38,25 @@ def _batch_size(decode, packet, target_s: float = 0.01) -> int:
         n *= 2
 
 
-def _best_time(decode, packet, n: int) -> float:
+def _time_per_packet(decode, packet, n: int) -> float:
     start = time.perf_counter()
     for _ in range(n):
         decode(packet)
     return (time.perf_counter() - start) / n
 
 
-def rates(ours, theirs, packet, seconds: float) -> tuple[float, float]:
-    """Packets/s of both decoders, timed in alternating short batches and keeping each one's
-    best batch, so a CPU shared with other work slows neither of them more than the other."""
+def rates(ours, theirs, packet, seconds: float) -> tuple[float, float, float]:
+    """Both decoders timed in alternating short batches (a CPU shared with other work then
+    slows neither more than the other): best packets/s of each, and the median of the
+    per-round ratios."""
     n_ours, n_theirs = _batch_size(ours, packet), _batch_size(theirs, packet)
-    best_ours = best_theirs = float("inf")
+    times_ours, times_theirs = [], []
     deadline = time.perf_counter() + seconds
-    while time.perf_counter() < deadline:
-        best_ours = min(best_ours, _best_time(ours, packet, n_ours))
-        best_theirs = min(best_theirs, _best_time(theirs, packet, n_theirs))
-    return 1.0 / best_ours, 1.0 / best_theirs
+    while time.perf_counter() < deadline or len(times_ours) < 5:
+        times_ours.append(_time_per_packet(ours, packet, n_ours))
+        times_theirs.append(_time_per_packet(theirs, packet, n_theirs))
+    ratios = sorted(t / o for o, t in zip(times_ours, times_theirs))
+    return 1.0 / min(times_ours), 1.0 / min(times_theirs), ratios[len(ratios) // 2]
 
 
 def main() -> int:
@@ -74,13 +76,15 @@ def main() -> int:
              ("large 2.9 frame, no marker sets", bare_29))
     for label, packet in cases:
         assert_same_as_optirx(packet, v29)  # identical values before any timing
-        ours, theirs = rates(lambda p: natnet.decode(p, v29),
-                             lambda p: optirx.unpack(p, version=(2, 9, 0, 0)), packet, args.seconds)
-        rows.append((label, len(packet), ours, theirs))
-    print(f"{'packet':38s} {'bytes':>6s} {'pbdcell/s':>11s} {'optirx/s':>11s} {'ratio':>6s}")
-    for label, size, ours, theirs in rows:
-        print(f"{label:38s} {size:6d} {ours:11.0f} {theirs:11.0f} {ours / theirs:6.2f}x")
-    ours_30, _ = rates(lambda p: natnet.decode(p, (3, 0)), lambda p: None, real_30, args.seconds / 2)
+        ours, theirs, median_ratio = rates(lambda p: natnet.decode(p, v29),
+                                           lambda p: optirx.unpack(p, version=(2, 9, 0, 0)),
+                                           packet, args.seconds)
+        rows.append((label, len(packet), ours, theirs, median_ratio))
+    print(f"{'packet':38s} {'bytes':>6s} {'pbdcell/s':>11s} {'optirx/s':>11s} {'ratio':>6s} {'median':>7s}")
+    for label, size, ours, theirs, median_ratio in rows:
+        print(f"{label:38s} {size:6d} {ours:11.0f} {theirs:11.0f} {ours / theirs:5.2f}x {median_ratio:6.2f}x")
+    print("ratio: best packets/s of each; median: of the per-round ratios")
+    ours_30, _, _ = rates(lambda p: natnet.decode(p, (3, 0)), lambda p: None, real_30, args.seconds / 2)
     print(f"{'real 3.0 frame (pbdcell only)':38s} {len(real_30):6d} {ours_30:11.0f} {'-':>11s}")
     return 0
 
