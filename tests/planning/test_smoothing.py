@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
-from pbdcell.planning.smoothing import (collapse_ends, local_polynomial, noise_sigma_mm, resample_uniform,
-                                        smoothed_positions, smoothing_gain, thin_polyline, velocities)
+from pbdcell.planning.smoothing import (attach_ends, collapse_ends, local_polynomial, noise_sigma_mm, resample_uniform,
+                                        smoothed_positions, smoothing_gain, thin_polyline)
 
 RNG = np.random.default_rng(2)
 
@@ -60,12 +60,6 @@ def test_smoothing_cuts_the_noise_by_its_gain_and_the_estimate_finds_the_noise()
     assert np.abs(error.mean(axis=0)).max() < 0.01
 
 
-def test_velocities_in_mm_per_s():
-    t = np.arange(0, 3, 1 / 120)
-    v = velocities(resample_uniform(t, circle(t, speed=30), 0.5), 0.2)
-    np.testing.assert_allclose(np.linalg.norm(v, axis=1)[20:-20], 30, rtol=1e-3)
-
-
 def test_thin_and_collapse_ends():
     rest = np.zeros((50, 3)) + RNG.normal(0, 0.02, (50, 3))
     line = np.column_stack([np.linspace(0.5, 10, 100), np.zeros(100), np.zeros(100)])
@@ -76,3 +70,14 @@ def test_thin_and_collapse_ends():
     steps = np.linalg.norm(np.diff(thinned, axis=0), axis=1)
     assert steps[:-1].min() >= 1.0 and np.array_equal(thinned[-1], path[-1])
     assert len(collapse_ends(rest, 0.5)) == 1
+
+
+def test_attach_ends_replaces_the_jitter_at_the_rest_points():
+    start, end = np.zeros(3), np.array([10.0, 0, 0])
+    jitter = RNG.normal(0, 0.05, (30, 3))
+    line = np.column_stack([np.linspace(0, 10, 101), np.zeros(101), np.zeros(101)])
+    path = attach_ends(np.concatenate([start + jitter, line, end + jitter]), start, end, 0.3)
+    np.testing.assert_array_equal(path[[0, -1]], [start, end])
+    assert np.all(np.linalg.norm(path[1:-1] - start, axis=1) > 0.3)
+    assert np.all(np.linalg.norm(path[1:-1] - end, axis=1) > 0.3)
+    assert len(attach_ends(start + jitter, start, end + 0.1, 0.3)) == 2

@@ -10,11 +10,11 @@ the air, *rests* on the work, traces the seam, rests again and lifts off. So:
 - the tip is *on the work* from when it comes within `contact_mm` of the work surface
   until it rises more than `lift_mm` above it (hysteresis: hovering near the surface
   does not chatter); an occlusion longer than `max_gap_s` also ends contact;
-- a *seam* is one stay on the work that holds at least two rests: it runs from the first
-  rest to the last one (from the middle of the one to the middle of the other, where
-  the tip is surely at its rest point). Rests and slow passages in between do not split it, so a slow or
-  uneven hand cannot cut a seam in two; a stroke that leaves the surface ends the stay,
-  so a transfer can neither become a seam nor merge two;
+- a *seam* is one stay on the work that holds at least two rests: it runs from the
+  first rest to the last one (middle to middle, where the tip is surely at its rest
+  point). Rests and slow passages in between do not split it, so a slow or uneven
+  hand cannot cut a seam in two; a stroke that leaves the surface ends the stay, so a
+  transfer can neither become a seam nor merge two;
 - the *work surface* is the plane z = work_z_mm of the user frame (plates lie in its XY
   plane). Unless given, it is inferred from the rests: the lowest height at which at
   least two rests lie within `contact_mm` (a seam needs two), their median height.
@@ -28,10 +28,9 @@ from dataclasses import dataclass, field
 from typing import Iterable, Literal
 
 import numpy as np
-
-from pbdcell.errors import PbdError
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
+from pbdcell.errors import PbdError
 from pbdcell.planning.smoothing import Track, noise_sigma_mm, smoothed_positions, smoothing_gain
 
 
@@ -73,7 +72,7 @@ class SeamSpan:
     t_start_s: float
     t_end_s: float
     source: Literal["gesture", "command"]
-    # Where the tip rested at the seam's ends (user frame, mm): the mean of a whole
+    # Where the tip rested at the seam's ends (user frame, mm): the median over a whole
     # rest, a better end point than any single smoothed sample. None for commands.
     start_mm: np.ndarray | None = None
     end_mm: np.ndarray | None = None
@@ -223,7 +222,8 @@ def segment_track(track: Track, rules: SegmentationRules = SegmentationRules(),
 
 def _warn_about_long_gaps(track: Track, height: np.ndarray, rules: SegmentationRules, warnings: list[str]) -> None:
     for first, last in _runs(track.run < 0):
-        before, after = height[first - 1] if first > 0 else np.nan, height[last + 1] if last + 1 < len(height) else np.nan
+        before = height[first - 1] if first > 0 else np.nan
+        after = height[last + 1] if last + 1 < len(height) else np.nan
         if before <= rules.lift_mm and after <= rules.lift_mm:
             warnings.append(f"the tip was lost for {track.t_s[last] - track.t_s[first] + track.dt_s:.2f} s "
                             f"at t={track.t_s[first]:.2f} s while on the work: no seam spans that gap")

@@ -1,4 +1,4 @@
-"""The tip stream on a uniform time grid, its speed, and its smoothed path.
+"""The tip stream on a uniform time grid, and its smoothed path.
 
 Mocap frames arrive at a nearly fixed rate with dropped or occluded frames in between.
 Everything downstream wants a uniform grid, so the valid samples are interpolated onto
@@ -150,13 +150,6 @@ def smoothed_positions(track: Track, window_s: float, polyorder: int = 3, median
         return local_polynomial(despiked, measured, window, polyorder)
 
     return _filter_runs(track, smooth)
-
-
-def velocities(track: Track, window_s: float, polyorder: int = 2) -> np.ndarray:
-    """(M, 3) velocity in mm/s: the local polynomial slope over `window_s`."""
-    window = odd_window(window_s, track.dt_s, polyorder + 2)
-    return _filter_runs(track, lambda points, measured: local_polynomial(points, measured, window, polyorder,
-                                                                         deriv=1) / track.dt_s)
 
 
 def smoothing_gain(window_s: float, dt_s: float, polyorder: int = 3) -> float:
