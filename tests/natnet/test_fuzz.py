@@ -13,7 +13,7 @@ from tests.natnet.natnet_samples import ALL_VERSIONS, MOTIVE_21, rich_frame, ric
 from pbdcell import natnet
 from pbdcell.natnet import NatNetError
 
-FUZZ = settings(max_examples=600, deadline=None, derandomize=True,
+FUZZ = settings(max_examples=1000, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow])
 
 
