@@ -218,6 +218,7 @@ def main(argv: list[str]) -> int:
         svc.log.info("settings", **asdict(settings))
         out = Publishing(svc, settings.source, client)
         svc.every(1.0, out.publish_status)
+        svc.ready()
         try:
             SOURCES[settings.source](svc, settings, client, out)
         except (PbdError, OSError) as error:

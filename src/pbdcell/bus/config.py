@@ -116,7 +116,9 @@ def _parse(text: str, kind: Any, name: str) -> Any:
         if kind in (int, float, str):
             return kind(text)
         if origin in (tuple, list):
-            return tuple(t.strip() for t in text.split(",") if t.strip())
+            items = [t.strip() for t in text.split(",") if t.strip()]
+            element = next((a for a in typing.get_args(kind) if a is not Ellipsis), str)
+            return tuple(_parse(item, element, name) for item in items)
     except ValueError:
         raise ConfigError(f"{name}: cannot read {text!r} as {getattr(kind, '__name__', kind)}") from None
     return text

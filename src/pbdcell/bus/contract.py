@@ -174,6 +174,42 @@ PLAN_ANNOUNCEMENT = Schema(
     ),
 )
 
+ROBOT_STATE = Schema(
+    "pbdcell.robot.state", 1, "The robot gateway's view of the controller and the run.",
+    (
+        Field("state", "str", "idle | loaded | waiting | running | done | halted | error"),
+        Field("transport", "str", "ftp | socket"),
+        Field("connected", "bool", "the controller answered on the transport in use"),
+        Field("plan_id", "str", "the plan loaded", nullable=True),
+        Field("plan_version", "int", "its version", nullable=True),
+        Field("run_id", "str", "the current or last run", nullable=True),
+        Field("executed", "int", "moves executed so far (the last one reported)"),
+        Field("count", "int", "moves in the plan"),
+        Field("cell_clear", "bool", "the cell is declared clear of people"),
+        Field("armed", "bool", "an operator has armed the run"),
+        Field("reason", "str", "why it halted, refused or failed", nullable=True),
+    ),
+)
+
+ROBOT_TCP = Schema(
+    "pbdcell.robot.tcp", 1, "Tool-centre point of the (simulated) controller, robot user frame.",
+    (
+        Field("position_mm", "vec3", "TCP position, user frame"),
+        Field("orientation_zyz", "vec3", "Comau ZYZ Euler angles, deg", nullable=True),
+        Field("seq", "int", "the move just executed"),
+        Field("process", "bool", "torch on during that move"),
+    ),
+)
+
+PEN_TRACE = Schema(
+    "pbdcell.robot.pen_trace", 1, "Where the torch was on, as the simulated controller executed it (user frame).",
+    (
+        Field("points_mm", "vec3_list", "sampled tool path while the process output was on"),
+        Field("moves", "int", "moves executed in the run"),
+        Field("path_mm", "vec3_list", "the whole tool path, decimated"),
+    ),
+)
+
 SIM_TRUTH = Schema(
     "pbdcell.sim.truth", 1, "Ground truth of the simulated Motive, per frame (simulation only).",
     (
@@ -227,6 +263,12 @@ TOPICS: dict[str, Topic] = {
     "recording": Topic("pbd/{cell}/planner/recording", RECORDING, "planner", "2 Hz", "Recording state."),
     "plan_announcements": Topic("pbd/{cell}/planner/plans", PLAN_ANNOUNCEMENT, "planner", "per plan",
                                 "Latched: the newest plan."),
+    "robot_state": Topic("pbd/{cell}/robot-gateway/state", ROBOT_STATE, "robot-gateway", "on change and 2 Hz",
+                         "Latched: connected, program loaded, executing move k of n, done, halted, error."),
+    "robot_tcp": Topic("pbd/{cell}/sim-robot/tcp", ROBOT_TCP, "sim-robot", "per executed move",
+                       "The simulated controller's tool position."),
+    "pen_trace": Topic("pbd/{cell}/sim-robot/pen_trace", PEN_TRACE, "sim-robot", "at the end of a run",
+                       "Latched: the 'felt-pen' trace of the last run."),
     "sim_truth": Topic("pbd/{cell}/sim/truth", SIM_TRUTH, "sim", "mocap rate", "Ground truth per frame."),
     "sim_scenario": Topic("pbd/{cell}/sim/scenario", SIM_SCENARIO, "sim", "at each scenario start",
                           "Ground truth of the scenario now playing."),

@@ -6,6 +6,8 @@
         svc.every(1.0, publish_status)
         svc.wait()
 
+`wait()` (or `ready()`, for a service with its own loop) declares the liveliness token
+once everything is declared, so a service that looks alive answers its commands.
 SIGTERM and SIGINT set `svc.stop`; leaving the block undeclares everything and
 closes the session (a process that exits with an open session and a callback
 subscriber hangs). Handlers run on one worker thread per subscription, fed by a
@@ -60,6 +62,9 @@ class Service:
         self.bad_messages = 0
         self._threads: list[threading.Thread] = []
         self._declared: list[Any] = []
+        self._handlers: dict[str, tuple[str, Callable]] = {}
+        self._token: zenoh.LivelinessToken | None = None
+        self._commands: queue.Queue | None = None
 
     def key(self, topic: Topic) -> str:
         return topic.key_for(self.cell_id)
@@ -126,23 +131,49 @@ class Service:
         self._declared.append(self.session.declare_subscriber(key, on_sample))
 
     def command(self, name: str, handler: Callable[[dict, str | None], Any]) -> None:
-        """Serve pbd/<cell>/<service>/cmd/<name>; `handler(args, operator)` returns the result or raises PbdError."""
+        """Serve pbd/<cell>/<service>/cmd/<name>; `handler(args, operator)` returns the result or raises PbdError.
+
+        Commands run one at a time on the service's command thread, never on Zenoh's
+        callback thread, so a handler may itself query the bus and needs no locking
+        against other commands.
+        """
         key = command_key(self.cell_id, self.name, name)
-        encoding = zenoh.Encoding(REPLY.encoding)
+        self._handlers[name] = (key, handler)
+        if self._commands is None:
+            self._commands = queue.Queue(maxsize=256)
+            self._start_thread(self._serve_commands, "commands")
+        inbox = self._commands
 
         def on_query(query: zenoh.Query) -> None:
             try:
+                inbox.put_nowait((name, query))
+            except queue.Full:
+                query.reply_err(b"busy: too many commands waiting")
+
+        self._declared.append(self.session.declare_queryable(key, on_query, complete=True))
+
+    def _serve_commands(self) -> None:
+        encoding = zenoh.Encoding(REPLY.encoding)
+        while not self.stop.is_set():
+            try:
+                name, query = self._commands.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            key, handler = self._handlers[name]
+            try:
                 request = COMMAND.decode(query.payload.to_bytes()) if query.payload else COMMAND.build(args={})
-                self.log.info("command", command=name, operator=request.get("operator"), args=request["args"])
+                self.log.info("command", command=name, operator=request.get("operator"), args=_brief(request["args"]))
                 reply = REPLY.build(ok=True, error=None, result=handler(request["args"], request.get("operator")))
             except (PbdError, MessageError) as error:
                 reply = REPLY.build(ok=False, error=str(error), result=None)
             except Exception as error:
                 self.log.error("command failed", command=name, exc_info=True)
                 reply = REPLY.build(ok=False, error=f"internal error: {error}", result=None)
-            query.reply(key, REPLY.encode(reply), encoding=encoding)
-
-        self._declared.append(self.session.declare_queryable(key, on_query, complete=True))
+            try:
+                query.reply(key, REPLY.encode(reply), encoding=encoding)
+            except Exception:
+                self.log.error("could not reply", command=name, exc_info=True)
+            del query  # finalises the query: the caller's get() ends here
 
     def every(self, period_s: float, task: Callable[[], None]) -> None:
         def loop() -> None:
@@ -158,7 +189,15 @@ class Service:
         """Run `target` on a thread that the service joins at shutdown (it must watch `self.stop`)."""
         self._start_thread(target, name)
 
+    def ready(self) -> None:
+        """Declare the liveliness token: the service is up, with all its topics and commands declared."""
+        if self._token is None:
+            self._token = self.session.liveliness().declare_token(health_key(self.cell_id, self.name))
+            self.log.info("ready")
+
     def wait(self) -> None:
+        """Announce readiness, then block until SIGTERM/SIGINT (or `stop` is set)."""
+        self.ready()
         while not self.stop.wait(0.5):
             pass
 
@@ -171,9 +210,17 @@ class Service:
         self.stop.set()
         for thread in self._threads:
             thread.join(timeout=2.0)
+        if self._token is not None:
+            with contextlib.suppress(Exception):
+                self._token.undeclare()
         for declared in reversed(self._declared):
             with contextlib.suppress(Exception):
                 declared.undeclare()
+
+
+def _brief(args: dict) -> dict:
+    """Command arguments for the log: long lists (traces) shortened to their length."""
+    return {k: (f"<{len(v)} items>" if isinstance(v, list) and len(v) > 8 else v) for k, v in args.items()}
 
 
 def request(session: zenoh.Session, cell_id: str, service: str, command: str, args: dict | None = None,
@@ -201,14 +248,10 @@ def running(name: str, bus: BusConfig, *, log_level: str = "info") -> Iterator[S
     svc = Service(name, bus, session, log)
     watcher = threading.Thread(target=lambda: (stop_requested.wait(), svc.stop.set()), daemon=True)
     watcher.start()
-    token = session.liveliness().declare_token(health_key(bus.cell_id, name))
     try:
-        log.info("running")
         yield svc
     finally:
         svc._shutdown()
-        with contextlib.suppress(Exception):
-            token.undeclare()
         session.close()
         for signum, handler in previous.items():
             signal.signal(signum, handler)

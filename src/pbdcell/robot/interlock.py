@@ -45,6 +45,16 @@ class Interlock:
             return self._cell_clear and self._armed and not self._stop_requested
 
     @property
+    def cell_clear(self) -> bool:
+        with self._lock:
+            return self._cell_clear
+
+    @property
+    def armed(self) -> bool:
+        with self._lock:
+            return self._armed
+
+    @property
     def stop_requested(self) -> bool:
         with self._lock:
             return self._stop_requested

@@ -159,4 +159,6 @@ def main(argv: list[str]) -> int:
     from pbdcell.bus.service import running
 
     with running("sim", load_bus_config()) as svc:
-        return stream(args, svc.stop, TruthOut(svc))
+        truth = TruthOut(svc)
+        svc.ready()
+        return stream(args, svc.stop, truth)

@@ -1,0 +1,131 @@
+"""Planner -> robot gateway -> simulated controller over real FTP and TCP, with the interlock."""
+import json
+import time
+
+import numpy as np
+import pytest
+
+from pbdcell import seams
+from pbdcell.bus.contract import ROBOT_STATE, TOPICS
+from pbdcell.bus.service import request
+from pbdcell.form_error import planned_seam_paths
+from pbdcell.planning.synthetic import DemoScript, render
+from pbdcell.storage.demonstrations import DemonstrationStore
+from tests.conftest import free_port
+from tests.services.test_calibrator_service import wait_alive
+
+
+def stored_demonstration(db_path) -> str:
+    """A demonstration of an S seam on the plate (user z = 0), written as the planner would have."""
+    path = seams.s_seam(start=(-150.0, -100.0, 0.0))
+    script = DemoScript(start=(-150.0, -150.0, 120.0), seed=3).demonstrate(path)
+    demo = render(script, seed=3)
+    store = DemonstrationStore(db_path)
+    frame = {"calibration_id": "cal-test", "origin": demo.origin_mocap_mm.tolist(),
+             "rotation": demo.R_mocap_from_user.tolist()}
+    demo_id = store.start("tester", "cal-test", frame)
+    finite = np.isfinite(demo.tip_mocap_mm).all(axis=1)
+    rows = [(float(t), *map(float, p), i) for i, (t, p) in enumerate(zip(demo.t_s[finite], demo.tip_mocap_mm[finite]))]
+    store.append(demo_id, 0, rows)
+    store.finish(demo_id)
+    store.db.close()
+    return demo_id
+
+
+def ok(reply):
+    assert reply["ok"], reply["error"]
+    return reply["result"]
+
+
+def robot_state(session) -> dict:
+    for reply in session.get(TOPICS["robot_state"].key_for("test"), timeout=2.0):
+        if reply.ok is not None:
+            return ROBOT_STATE.decode(reply.ok.payload.to_bytes())
+    raise AssertionError("no robot state")
+
+
+def wait_state(session, wanted, timeout_s=60.0) -> dict:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        state = robot_state(session)
+        if state["state"] in wanted:
+            return state
+        time.sleep(0.1)
+    raise AssertionError(f"robot state never became {wanted}: {state}")
+
+
+@pytest.fixture
+def cell(processes, bus_session, tmp_path):
+    ftp_port, tcp_port = free_port(), free_port()
+    demo_id = stored_demonstration(tmp_path / "planner.sqlite")
+    trace = tmp_path / "trace.json"
+    sim = processes.start("sim-robot", "sim-robot", "--ftp-port", str(ftp_port), "--tcp-port", str(tcp_port),
+                          "--root", str(tmp_path / "ud"), "--time-scale", "0", "--trace-out", str(trace))
+    processes.start("planner", "planner", "--db-path", str(tmp_path / "planner.sqlite"))
+    processes.start("robot-gateway", "robot-gateway", "--ftp-port", str(ftp_port), "--tcp-port", str(tcp_port),
+                    "--db-path", str(tmp_path / "gateway.sqlite"))
+    wait_alive(bus_session, "planner")
+    wait_alive(bus_session, "robot-gateway")
+    plan = ok(request(bus_session, "test", "planner", "plan", {"demonstration_id": demo_id}))
+    return {"plan": plan, "sim": sim, "trace": trace}
+
+
+@pytest.mark.parametrize("transport", ["socket", "ftp"])
+def test_a_plan_runs_on_the_simulated_controller_only_when_clear_and_armed(cell, processes, bus_session, transport):
+    gateway = lambda name, args=None: request(bus_session, "test", "robot-gateway", name, args, operator="tester")
+    loaded = ok(gateway("load_plan", {"plan_id": cell["plan"]["plan_id"], "transport": transport}))
+    assert robot_state(bus_session)["state"] == "loaded"
+
+    refused = gateway("start")
+    assert not refused["ok"] and "cell not declared clear" in refused["error"]
+    ok(gateway("declare_clear", {"clear": True}))
+    assert "not armed" in gateway("start")["error"]
+    ok(gateway("arm"))
+    ok(gateway("start"))
+    final = wait_state(bus_session, ("done", "error", "halted"))
+    assert final["state"] == "done", final
+    assert final["executed"] == final["count"] == loaded["moves"]
+    assert robot_state(bus_session)["armed"] is False  # every run needs arming again
+
+    runs = ok(gateway("runs"))
+    assert runs[0]["outcome"] == "done" and runs[0]["operator"] == "tester"
+    events = [e["state"] for e in ok(gateway("run_events", {"id": runs[0]["id"]}))]
+    assert events[:4] == ["loaded", "cell_clear", "armed", "start"] and events[-1] == "done"
+
+    # The controller's pen trace follows the plan's own geometry (the simulator is exact).
+    processes.stop(cell["sim"])
+    trace = json.loads(cell["trace"].read_text())
+    pen = np.array(trace["p_mm"])[np.array(trace["process"], dtype=bool)]
+    stored = ok(request(bus_session, "test", "planner", "get_plan", {"id": cell["plan"]["plan_id"]}))
+    planned = planned_seam_paths(stored["plan"])["seam-1"]
+    assert len(pen) > 100
+    assert planned.distance_to(pen).max() < 0.01
+
+
+def test_a_stop_halts_the_run(cell, bus_session):
+    gateway = lambda name, args=None: ok(request(bus_session, "test", "robot-gateway", name, args))
+    gateway("load_plan", {"plan_id": cell["plan"]["plan_id"]})
+    gateway("declare_clear", {"clear": True})
+    gateway("stop")
+    assert not request(bus_session, "test", "robot-gateway", "start")["ok"]  # a latched stop
+    gateway("arm")  # arming again clears the stop
+    gateway("start")
+    wait_state(bus_session, ("done", "halted", "error"))
+
+
+def test_plans_that_break_the_limits_are_refused_with_the_move_and_reason(processes, bus_session, tmp_path):
+    demo_id = stored_demonstration(tmp_path / "planner.sqlite")
+    processes.start("planner", "planner", "--db-path", str(tmp_path / "planner.sqlite"))
+    processes.start("robot-gateway", "robot-gateway", "--db-path", str(tmp_path / "gateway.sqlite"),
+                    env={"PBD_ROBOT_GATEWAY_WORKSPACE_MAX_MM": "0,400,400",
+                         "PBD_ROBOT_GATEWAY_MAX_PROCESS_SPEED_MM_S": "5"})
+    wait_alive(bus_session, "planner")
+    wait_alive(bus_session, "robot-gateway")
+    plan = ok(request(bus_session, "test", "planner", "plan", {"demonstration_id": demo_id}))
+    checked = ok(request(bus_session, "test", "robot-gateway", "check_plan", {"plan_id": plan["plan_id"]}))
+    reasons = " ".join(f"{r['rule']} {r['reason']}" for r in checked["refusals"])
+    assert "workspace" in reasons and "speed" in reasons
+    assert all(isinstance(r["move"], int) for r in checked["refusals"])
+    refused = request(bus_session, "test", "robot-gateway", "load_plan", {"plan_id": plan["plan_id"]})
+    assert not refused["ok"] and "refused" in refused["error"] and "move" in refused["error"]
+    assert robot_state(bus_session)["state"] == "error"
