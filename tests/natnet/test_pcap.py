@@ -109,3 +109,22 @@ def test_writer_refuses_bad_datagrams():
         write_pcap([Datagram(0.0, ("1.2.3.4", 1), ("1.2.3.4", 2), b"\0" * 70000)])
     with pytest.raises(PcapError, match="IPv4"):
         write_pcap([Datagram(0.0, ("localhost", 1), ("1.2.3.4", 2), b"")])
+
+
+def _pcapng_block(block_type, body):
+    body += b"\0" * (-len(body) % 4)
+    length = 12 + len(body)
+    return struct.pack("<II", block_type, length) + body + struct.pack("<I", length)
+
+
+def test_pcapng_simple_packet_and_nanosecond_interface():
+    ip = _ipv4(_udp(b"abc"))                                   # 31 bytes: padded in the block
+    section = _pcapng_block(0x0A0D0D0A, struct.pack("<IHHq", 0x1A2B3C4D, 1, 0, -1))
+    tsresol = struct.pack("<HHB3x", 9, 1, 9) + struct.pack("<HH", 0, 0)
+    interface = _pcapng_block(1, struct.pack("<HHI", 101, 0, 65535) + tsresol)
+    simple = _pcapng_block(3, struct.pack("<I", len(ip)) + ip)
+    stamp = 1_500_000_000_123_456_789
+    enhanced = _pcapng_block(6, struct.pack("<IIIII", 0, stamp >> 32, stamp & 0xFFFFFFFF, len(ip), len(ip)) + ip)
+    first, second = read_udp_datagrams(section + interface + simple + enhanced)
+    assert first.payload == second.payload == b"abc" and first.timestamp == 0.0
+    assert second.timestamp == pytest.approx(1_500_000_000.123456789, abs=1e-6)

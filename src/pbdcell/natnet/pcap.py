@@ -110,9 +110,10 @@ def _pcapng_packets(data: bytes) -> Iterator[tuple[float, int, bytes]]:
             link_type, unit = interfaces[iface]
             yield ((high << 32) | low) * unit, link_type, body[20:20 + captured]
         elif block_type == 3:                       # simple packet block: no timestamp
-            if not interfaces:
+            if not interfaces or len(body) < 4:
                 raise PcapError("pcapng simple packet before any interface description")
-            yield 0.0, interfaces[0][0], body[4:]
+            (original_length,) = struct.unpack_from(order + "I", body)
+            yield 0.0, interfaces[0][0], body[4:4 + original_length]  # drop the 32-bit padding
 
 
 def _tsresol(options: bytes, order: str) -> float:
