@@ -42,6 +42,10 @@ def cell_children(args: argparse.Namespace) -> list[Child]:
         Child("tracker", ["tracker"]),
         Child("calibrator", ["calibrator", "--db-path", f"{args.state_dir}/calibrator.sqlite"]),
         Child("planner", ["planner", "--db-path", f"{args.state_dir}/planner.sqlite"]),
+        Child("sim-robot", ["sim-robot", "--ftp-port", str(args.robot_ftp_port), "--tcp-port", str(args.robot_tcp_port),
+                            "--root", f"{args.state_dir}/controller-ud"]),
+        Child("robot-gateway", ["robot-gateway", "--ftp-port", str(args.robot_ftp_port),
+                                "--tcp-port", str(args.robot_tcp_port), "--db-path", f"{args.state_dir}/gateway.sqlite"]),
     ]
 
 
@@ -130,6 +134,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--router-port", type=int, default=7447)
     parser.add_argument("--natnet-port", type=int, default=1510, help="NatNet command port (data port is +1)")
     parser.add_argument("--natnet-version", default="3.0")
+    parser.add_argument("--robot-ftp-port", type=int, default=2121, help="simulated controller's FTP port")
+    parser.add_argument("--robot-tcp-port", type=int, default=5151, help="simulated controller's socket port")
     parser.add_argument("--scenario", default="demo")
     parser.add_argument("--rate-hz", type=float, default=120.0)
     parser.add_argument("--cell", default=os.environ.get("PBD_CELL_ID", "cell1"))
