@@ -20,15 +20,15 @@ def plan_tag(plan: dict) -> int:
     return zlib.crc32(canonical.encode("utf-8")) & 0x7FFFFFFF
 
 
-def _fixed(values, scale: float, what: str, index: int) -> tuple[int, ...]:
+def _fixed(values, scale: float, what: str, where: str) -> tuple[int, ...]:
     out = []
     for value in values:
         number = float(value)
         if not math.isfinite(number):
-            raise RecordError(f"move {index}: {what} has a non-finite value {value!r}")
+            raise RecordError(f"{where}: {what} has a non-finite value {value!r}")
         scaled = round(number * scale)
         if abs(scaled) >= 2 ** 31:
-            raise RecordError(f"move {index}: {what} value {value!r} does not fit a PDL2 INTEGER")
+            raise RecordError(f"{where}: {what} value {value!r} does not fit a PDL2 INTEGER")
         out.append(scaled)
     return tuple(out)
 
@@ -46,6 +46,7 @@ def seam_numbers(plan: dict) -> dict:
 def move_record(seq: int, move: dict, seam_number: int) -> Move:
     """One plan move (mm, deg, mm/s) as a fixed-point record; RecordError if it cannot be."""
     index = seq - 1
+    where = f"move {index}"
     try:
         move_type = records.MOVE_TYPE_CODES[move["type"]]
     except KeyError:
@@ -57,11 +58,11 @@ def move_record(seq: int, move: dict, seam_number: int) -> Move:
         return value
     via = triple("via") if move["type"] == "circular" else (0.0, 0.0, 0.0)
     return Move(seq=seq, move_type=move_type,
-                to_um=_fixed(triple("to"), 1000.0, "to", index),
-                orientation_mdeg=_fixed(triple("orientation_zyz"), 1000.0, "orientation_zyz", index),
-                via_um=_fixed(via, 1000.0, "via", index),
-                speed_um_s=_fixed([move.get("speed", float("nan"))], 1000.0, "speed", index)[0],
-                blend_um=_fixed([move.get("blend", 0.0)], 1000.0, "blend", index)[0],
+                to_um=_fixed(triple("to"), 1000.0, "to", where),
+                orientation_mdeg=_fixed(triple("orientation_zyz"), 1000.0, "orientation_zyz", where),
+                via_um=_fixed(via, 1000.0, "via", where),
+                speed_um_s=_fixed([move.get("speed", float("nan"))], 1000.0, "speed", where)[0],
+                blend_um=_fixed([move.get("blend", 0.0)], 1000.0, "blend", where)[0],
                 process=1 if move.get("process") else 0, seam=seam_number)
 
 
@@ -76,7 +77,7 @@ def plan_to_records(plan: dict, user_frame_in_base: tuple = (0, 0, 0, 0, 0, 0)) 
         raise RecordError("the plan has no moves")
     numbers = seam_numbers(plan)
     body = [move_record(i + 1, move, numbers.get(move.get("seam"), 0)) for i, move in enumerate(moves)]
-    frame = _fixed(user_frame_in_base, 1000.0, "user frame", -1)
+    frame = _fixed(user_frame_in_base, 1000.0, "POS", "user frame in the robot base")
     tag = plan_tag(plan)
     return [Header(plan_tag=tag, count=len(body), seam_count=len(numbers), user_frame_um_mdeg=frame),
             *body, Footer(seq=len(body) + 1, count=len(body), plan_tag=tag)]
