@@ -1,0 +1,110 @@
+"""Every command the UI can send, with its argument model: the JSON API's one table.
+
+`CHANGES` need a logged-in operator and a CSRF token (POST /api/cmd/<service>/<command>);
+`READS` change nothing and are open to watchers (GET /api/<service>/<command>?args).
+Unknown fields are refused, so a typo in an argument is a 422, not a silently ignored value.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class Args(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class NoArgs(Args):
+    pass
+
+
+class EdgeArgs(Args):
+    edge: Literal["x", "y"]
+    purpose: Literal["calibrate", "verify"] = "calibrate"
+
+
+class VerifyArgs(Args):
+    edge: Literal["x", "y"]
+
+
+class ComputeArgs(Args):
+    method: Literal["optimal", "paper"] | None = None
+
+
+class IdArgs(Args):
+    id: str = Field(min_length=1, max_length=200)
+
+
+class PlanArgs(Args):
+    demonstration_id: str = Field(min_length=1, max_length=200)
+    tolerance_mm: float | None = Field(None, gt=0, le=50)
+    work_angle_deg: float | None = Field(None, ge=-90, le=90)
+    travel_angle_deg: float | None = Field(None, ge=-90, le=90)
+    weld_speed_mm_s: float | None = Field(None, gt=0, le=2000)
+    approach_speed_mm_s: float | None = Field(None, gt=0, le=2000)
+    transfer_speed_mm_s: float | None = Field(None, gt=0, le=5000)
+    safe_height_mm: float | None = Field(None, ge=0, le=1000)
+
+
+class PlanRefArgs(Args):
+    id: str = Field(min_length=1, max_length=200)
+    version: int | None = Field(None, ge=1)
+
+
+class LoadPlanArgs(Args):
+    plan_id: str = Field(min_length=1, max_length=200)
+    version: int | None = Field(None, ge=1)
+    transport: Literal["ftp", "socket"] | None = None
+
+
+class CheckPlanArgs(Args):
+    plan_id: str = Field(min_length=1, max_length=200)
+    version: int | None = Field(None, ge=1)
+
+
+class ClearArgs(Args):
+    clear: bool
+
+
+@dataclass(frozen=True)
+class Action:
+    service: str
+    command: str
+    args: type[Args]
+    summary: str
+
+
+CHANGES = (
+    Action("calibrator", "start_edge", EdgeArgs, "Start collecting the X or Y edge"),
+    Action("calibrator", "stop_edge", NoArgs, "Stop collecting the edge"),
+    Action("calibrator", "compute", ComputeArgs, "Fit the user frame from the collected edges; it becomes current"),
+    Action("calibrator", "verify", VerifyArgs, "Compare a verify trace with the current frame"),
+    Action("calibrator", "make_current", IdArgs, "Make a stored calibration the current one"),
+    Action("planner", "start_demo", NoArgs, "Start recording a demonstration"),
+    Action("planner", "stop_demo", NoArgs, "Stop recording"),
+    Action("planner", "seam_start", NoArgs, "Mark the start of a seam in the demonstration"),
+    Action("planner", "seam_stop", NoArgs, "Mark the end of a seam"),
+    Action("planner", "plan", PlanArgs, "Plan (or re-plan) a demonstration with these settings"),
+    Action("robot-gateway", "load_plan", LoadPlanArgs, "Check and send a plan to the robot"),
+    Action("robot-gateway", "declare_clear", ClearArgs, "Declare the cell clear (or not clear) of people"),
+    Action("robot-gateway", "arm", NoArgs, "Arm the run"),
+    Action("robot-gateway", "disarm", NoArgs, "Disarm the run"),
+    Action("robot-gateway", "start", NoArgs, "Start the motion (only when clear and armed)"),
+    Action("robot-gateway", "stop", NoArgs, "Stop the motion at once"),
+)
+
+READS = (
+    Action("calibrator", "history", NoArgs, "Stored calibrations, newest first"),
+    Action("calibrator", "get", IdArgs, "One calibration: summary, frame document, edge traces"),
+    Action("calibrator", "status", NoArgs, "Current calibration and acquisition feedback"),
+    Action("planner", "list_demos", NoArgs, "Stored demonstrations"),
+    Action("planner", "get_demo", IdArgs, "One demonstration with its samples"),
+    Action("planner", "list_plans", NoArgs, "Stored plans"),
+    Action("planner", "get_plan", PlanRefArgs, "One plan (newest version unless given)"),
+    Action("planner", "status", NoArgs, "The recording state"),
+    Action("robot-gateway", "check_plan", CheckPlanArgs, "Safety check of a plan without loading it"),
+    Action("robot-gateway", "status", NoArgs, "The robot state"),
+    Action("robot-gateway", "runs", NoArgs, "The run log"),
+)

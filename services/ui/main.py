@@ -1,0 +1,65 @@
+"""ui: the cell's web UI (FastAPI + uvicorn), a Zenoh client that serves the plant network.
+
+    pbdcell ui [--host H] [--port P] [--accounts-file FILE] [--qualify-dir DIR]
+    pbdcell ui hash-password          # reads a password, prints the line for the accounts file
+
+Settings: docs/ui.md (table [ui] of PBD_CONFIG, PBD_UI_* variables, then these options).
+"""
+from __future__ import annotations
+
+import argparse
+import getpass
+import sys
+
+from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
+from pbdcell.bus.logs import setup_logging
+
+from .accounts import AccountsError, hash_password, load_accounts
+from .settings import UiSettings
+
+
+def hash_password_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell ui hash-password",
+                                     description="Print a salted scrypt hash for the accounts file.")
+    parser.add_argument("--stdin", action="store_true", help="read the password from stdin (no prompt)")
+    args = parser.parse_args(argv)
+    password = sys.stdin.readline().rstrip("\n") if args.stdin else getpass.getpass("password: ")
+    if not password:
+        print("pbdcell ui hash-password: empty password", file=sys.stderr)
+        return 1
+    print(f'password = "{hash_password(password)}"')
+    return 0
+
+
+def main(argv: list[str]) -> int:
+    if argv[:1] == ["hash-password"]:
+        return hash_password_main(argv[1:])
+    parser = argparse.ArgumentParser(prog="pbdcell ui", description=__doc__.splitlines()[0])
+    parser.add_argument("--host", help="address to listen on (default 127.0.0.1; the plant LAN address in production)")
+    parser.add_argument("--port", type=int)
+    parser.add_argument("--accounts-file", help="operator accounts (TOML or JSON); env PBD_UI_ACCOUNTS_FILE")
+    parser.add_argument("--qualify-dir", help="directory of `pbdcell qualify` outputs for the Qualify page")
+    parser.add_argument("--session-ttl-s", type=float)
+    parser.add_argument("--log-level", default="info")
+    args = vars(parser.parse_args(argv))
+    log_level = args.pop("log_level")
+    try:
+        settings = load_settings(UiSettings, "ui", **args)
+        bus = load_bus_config()
+        accounts = load_accounts(settings.accounts_file)
+    except (ConfigError, AccountsError) as error:
+        print(f"pbdcell ui: {error}", file=sys.stderr)
+        return 1
+    import uvicorn
+
+    from .app import create_app
+
+    log = setup_logging("ui", log_level)
+    if not accounts:
+        log.warning("no operator accounts: the UI is watch-only", accounts_file=settings.accounts_file)
+    app = create_app(settings, bus, accounts, log)
+    # Open event streams would hold a graceful shutdown forever; give them two seconds.
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning",
+                            timeout_graceful_shutdown=2, access_log=False)
+    uvicorn.Server(config).run()
+    return 0

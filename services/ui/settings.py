@@ -1,0 +1,22 @@
+"""The web UI's settings (see docs/ui.md); loaded like every service's: defaults, PBD_CONFIG, env, options."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class UiSettings:
+    host: str = "127.0.0.1"
+    port: int = 8080
+    # Operators who may change things; path also from PBD_UI_ACCOUNTS_FILE. None: nobody can log in.
+    accounts_file: str | None = None
+    session_ttl_s: float = 8 * 3600.0
+    # Per-browser queue of live events; when a browser lags, its oldest events are dropped.
+    client_queue_size: int = 256
+    # High-rate topics are thinned to these rates for browsers (counters stay exact).
+    tip_rate_hz: float = 25.0
+    markers_rate_hz: float = 10.0
+    robot_tcp_rate_hz: float = 30.0
+    command_timeout_s: float = 10.0
+    # Directory of `pbdcell qualify ...` outputs shown on the Qualify page (optional).
+    qualify_dir: str | None = None

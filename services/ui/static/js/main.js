@@ -1,0 +1,190 @@
+// The page: tabs, login, health and metrics, the two views; each tab's logic is in pages/.
+
+import { ApiError, get, post } from "./api.js";
+import { movePolylines, thin, toUser, userFrame } from "./geometry.js";
+import { LiveStore, firstPointList } from "./live.js";
+import { createViews } from "./views.js";
+import * as calibrate from "./pages/calibrate.js";
+import * as teach from "./pages/teach.js";
+import * as run from "./pages/run.js";
+import * as qualify from "./pages/qualify.js";
+import { esc, fmt, kvRows } from "./dom.js";
+
+const store = new LiveStore();
+const views = createViews();
+// What the pages put on the views: a demonstration (mocap mm) and a plan (user frame).
+const shown = { demoSamples: null, plan: null };
+const ctx = { store, shown, say, operator: null, redraw: () => scheduleRender(), page: "live" };
+
+function say(text, isError = false) {
+  const box = document.getElementById("message");
+  box.textContent = text;
+  box.className = isError ? "error" : "";
+  box.hidden = !text;
+}
+
+// Run an action from a button: errors from the API become the message line, never an exception.
+ctx.act = async (label, fn) => {
+  try {
+    const result = await fn();
+    if (label) say(`${label}: done`);
+    return result;
+  } catch (error) {
+    say(`${label}: ${error instanceof ApiError ? error.message : error}`, true);
+    return undefined;
+  }
+};
+
+// ---- login
+function setOperator(name) {
+  ctx.operator = name;
+  document.getElementById("login-form").hidden = !!name;
+  document.getElementById("logged-in").hidden = !name;
+  document.getElementById("operator-name").textContent = name || "";
+  for (const button of document.querySelectorAll(".needs-login")) {
+    button.disabled = !name;
+    button.title = name ? "" : "log in as an operator to do this";
+  }
+}
+
+document.getElementById("login-form").addEventListener("submit", async (event) => {
+  event.preventDefault();
+  const operator = document.getElementById("login-operator").value;
+  const password = document.getElementById("login-password").value;
+  const result = await ctx.act("log in", () => post("/api/login", { operator, password }));
+  if (result) { document.getElementById("login-password").value = ""; setOperator(result.operator); }
+});
+document.getElementById("logout").addEventListener("click", async () => {
+  await ctx.act("log out", () => post("/api/logout"));
+  setOperator(null);
+});
+
+// ---- tabs
+const pages = { calibrate, teach, run, qualify };
+for (const button of document.querySelectorAll("#tabs button")) {
+  button.addEventListener("click", () => showPage(button.dataset.page));
+}
+function showPage(name) {
+  ctx.page = name;
+  for (const b of document.querySelectorAll("#tabs button")) b.classList.toggle("active", b.dataset.page === name);
+  for (const p of document.querySelectorAll(".page")) p.classList.toggle("active", p.dataset.page === name);
+  if (pages[name] && pages[name].shown) pages[name].shown(ctx);
+  location.hash = name;
+  scheduleRender();
+}
+
+// ---- status bar
+const SERVICES = ["capture", "tracker", "calibrator", "planner", "robot-gateway", "sim", "sim-robot", "ui"];
+function renderHealth() {
+  const names = [...new Set([...SERVICES, ...Object.keys(store.health)])];
+  document.getElementById("health").innerHTML = names.map((name) => {
+    const state = store.health[name] === true ? "up" : store.health[name] === false ? "down" : "";
+    return `<span class="${state}" data-service="${esc(name)}" title="${state || "never seen"}">${esc(name)}</span>`;
+  }).join("") + (store.connected ? "" : ' <b class="warning">live data disconnected</b>');
+}
+
+function renderMetrics() {
+  const capture = store.latest.capture_status || {}, tracker = store.latest.tracker_status || {};
+  const topics = store.counters.topics || {};
+  const rejected = Object.values(tracker.rejected || {}).reduce((a, b) => a + b, 0);
+  const seqGaps = ["mocap_frames", "tip_pose"].reduce((n, t) => n + ((topics[t] || {}).seq_gaps || 0), 0);
+  const items = [
+    ["frame rate", `${fmt(capture.frame_rate_hz, 1)} Hz`], ["latency", `${fmt(capture.latency_ms_p50, 2)} ms`],
+    ["bad packets", fmt(capture.bad_packets, 0)], ["frames lost", fmt(capture.gaps, 0)],
+    ["tip rate", `${fmt(tracker.rate_hz, 1)} Hz`], ["rejected", fmt(rejected, 0)],
+    ["bus gaps", fmt(seqGaps, 0)], ["dropped for browsers", fmt(store.counters.dropped_for_clients, 0)],
+  ];
+  document.getElementById("metrics").innerHTML = items.map(([k, v]) => `${k} <b>${v}</b>`).join(" · ");
+}
+
+function renderLiveTable() {
+  if (ctx.page !== "live") return;
+  const tip = store.latest.tip_pose, frame = userFrame(store.latest.user_frame);
+  const rows = [
+    ["tip (mocap mm)", tip ? tip.tip_mm.map((v) => fmt(v, 2)).join(", ") : "—"],
+    ["tip (user mm)", tip && frame ? toUser(frame, tip.tip_mm).map((v) => fmt(v, 2)).join(", ") : "—"],
+    ["fit residual", tip ? `${fmt(tip.residual_mm, 3)} mm` : "—"],
+    ["markers", store.latest.mocap_frames ? store.latest.mocap_frames.markers_mm.length : "—"],
+    ["calibration in force", store.latest.user_frame ? store.latest.user_frame.calibration_id : "none"],
+    ["NatNet", (store.latest.capture_status || {}).natnet_version ? store.latest.capture_status.natnet_version.join(".") : "—"],
+    ["recording", store.latest.recording ? String(store.latest.recording.recording) : "—"],
+    ["newest plan", store.latest.plan_announcements
+      ? `${store.latest.plan_announcements.plan_id} v${store.latest.plan_announcements.plan_version}` : "—"],
+  ];
+  document.getElementById("live-table").innerHTML = kvRows(rows);
+  const topics = store.counters.topics || {};
+  document.getElementById("counter-table").innerHTML = "<tr><th>topic</th><th>received</th><th>to browsers</th><th>seq gaps</th></tr>"
+    + Object.entries(topics).map(([name, c]) => `<tr><td>${esc(name)}</td><td>${c.received}</td><td>${c.forwarded}</td><td>${c.seq_gaps}</td></tr>`).join("");
+}
+
+// ---- the views
+// The display frame: the user frame when there is a calibration, else mocap turned so that up is Z.
+function displayTransform() {
+  const frame = userFrame(store.latest.user_frame) || userFrame(shown.plan && shown.plan.user_frame);
+  if (frame) return { name: "user frame", axisNames: ["X", "Y", "Z"], frame, fromMocap: (p) => toUser(frame, p) };
+  return { name: "mocap frame", axisNames: ["X", "−Z", "Y"], frame: null, fromMocap: (p) => [p[0], -p[2], p[1]] };
+}
+
+function scene() {
+  const display = displayTransform();
+  const out = { frameName: display.name, axisNames: display.axisNames };
+  out.trail = store.trail.map((e) => display.fromMocap(e.p));
+  const tip = store.latest.tip_pose;
+  if (tip) out.tip = display.fromMocap(tip.tip_mm);
+  const frame = store.latest.mocap_frames;
+  if (frame) out.markers = frame.markers_mm.map(display.fromMocap);
+  if (display.frame) {
+    const length = 100;
+    out.axes = { origin: [0, 0, 0], ends: [[length, 0, 0], [0, length, 0], [0, 0, length]] };
+  }
+  if (shown.demoSamples) out.demo = [thin(shown.demoSamples, 3000).map((s) => display.fromMocap(s.slice(1, 4)))];
+  // Plans, the tool path and the pen trace are in the user frame: shown only when the display is too.
+  if (display.frame) {
+    if (shown.plan) out.moves = movePolylines(shown.plan.moves);
+    out.tcp = store.tcpPath;
+    out.pen = penRuns(store.latest.pen_trace);
+  }
+  return out;
+}
+
+export function penRuns(message) {
+  if (!message) return [];
+  const points = firstPointList(message, ["points_mm", "trace_mm", "p_mm", "runs"]);
+  if (!points) return [];
+  return Array.isArray(points[0][0]) ? points : [points];
+}
+ctx.penRuns = penRuns;
+
+let pending = false;
+function scheduleRender() {
+  if (pending) return;
+  pending = true;
+  requestAnimationFrame(() => {
+    pending = false;
+    const s = scene();
+    views.top.render(s);
+    views.side.render(s);
+    renderLiveTable();
+  });
+}
+
+store.onChange((what) => {
+  if (what === "health" || what === "snapshot" || what === "connection") renderHealth();
+  if (what === "counters" || what === "capture_status" || what === "tracker_status" || what === "snapshot") renderMetrics();
+  for (const page of Object.values(pages)) if (page.onLive) page.onLive(ctx, what);
+  scheduleRender();
+});
+
+async function start() {
+  const state = await get("/api/state");
+  document.getElementById("cell-id").textContent = `cell ${state.cell_id}`;
+  setOperator(state.operator);
+  for (const page of Object.values(pages)) page.init(ctx);
+  store.connect();
+  renderHealth();
+  renderMetrics();
+  showPage((location.hash || "#live").slice(1) in pages ? location.hash.slice(1) : "live");
+  window.addEventListener("resize", scheduleRender);
+}
+
+start().catch((error) => say(`cannot reach the UI service: ${error}`, true));

@@ -1,0 +1,27 @@
+// Qualify: the reports `pbdcell qualify ...` wrote into the UI's qualify_dir, with their plots.
+
+import { get } from "../api.js";
+import { esc } from "../dom.js";
+
+export function init() {}
+
+export async function shown(ctx) {
+  const box = document.getElementById("qualify");
+  const answer = await ctx.act("", () => get("/api/qualify"));
+  if (!answer) return;
+  const missing = "<p class=\"muted\">Not available yet in the UI: qualification of tip measurement, demonstrations, "
+    + "path approximation and the pen-trace form error (their harnesses do not exist yet).</p>";
+  if (!answer.reports.length) {
+    box.innerHTML = `<p>No qualification results ${answer.qualify_dir ? `in <code>${esc(answer.qualify_dir)}</code>`
+      : "(the UI has no qualify_dir)"}. Run <code>pbdcell qualify calibration --out DIR</code> and start the UI with `
+      + "<code>--qualify-dir DIR</code>.</p>" + missing;
+    return;
+  }
+  box.innerHTML = answer.reports.map((r) => {
+    const plots = r.plots.map((name) => `<img alt="${esc(name)}" src="/api/qualify/plot?dir=${encodeURIComponent(r.dir)}`
+      + `&name=${encodeURIComponent(name)}">`).join("");
+    return `<section class="report"><h3>${esc(r.subject)} <span class="muted">${esc(r.dir || ".")}</span></h3>`
+      + (r.table ? `<pre>${esc(r.table)}</pre>` : `<pre>${esc(JSON.stringify(r.summary, null, 1))}</pre>`)
+      + plots + "</section>";
+  }).join("") + missing;
+}

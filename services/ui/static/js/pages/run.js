@@ -1,0 +1,110 @@
+// Run: send a plan to the robot, declare the cell clear, arm, start, stop; progress and the pen trace.
+
+import { command, read } from "../api.js";
+import { esc, fmt, kvRows } from "../dom.js";
+import { sub, norm, thin, toUser, userFrame } from "../geometry.js";
+import { loadPlans, showPlan } from "./teach.js";
+
+export function init(ctx) {
+  const plan = () => {
+    const [plan_id, version] = document.getElementById("run-plan").value.split("@");
+    return plan_id ? { plan_id, version: Number(version) } : null;
+  };
+  const on = (id, label, name, args = () => ({})) => document.getElementById(id).addEventListener("click", () =>
+    ctx.act(label, () => command("robot-gateway", name, args())));
+  document.getElementById("run-check").addEventListener("click", async () => {
+    const ref = plan();
+    if (!ref) { ctx.say("check: no plan selected", true); return; }
+    const result = await ctx.act("check plan", () => read("robot-gateway", "check_plan", ref));
+    if (result) showRefusals(result.refusals || []);
+  });
+  document.getElementById("run-load").addEventListener("click", async () => {
+    const ref = plan();
+    if (!ref) { ctx.say("send: no plan selected", true); return; }
+    await showPlan(ctx, ref.plan_id, ref.version);
+    ctx.store.tcpPath.length = 0;
+    await ctx.act("send plan", () => command("robot-gateway", "load_plan", ref));
+  });
+  on("run-clear", "declare cell clear", "declare_clear", () => ({ clear: true }));
+  on("run-not-clear", "declare cell not clear", "declare_clear", () => ({ clear: false }));
+  on("run-arm", "arm", "arm");
+  on("run-disarm", "disarm", "disarm");
+  on("run-start", "start", "start");
+  on("run-stop", "stop", "stop");
+}
+
+export async function shown(ctx) {
+  document.getElementById("gateway-missing").hidden = ctx.store.health["robot-gateway"] === true;
+  const plans = await loadPlans(ctx);
+  const select = document.getElementById("run-plan");
+  const keep = select.value;
+  select.innerHTML = plans.map((p) => `<option value="${esc(p.id)}@${p.version}">${esc(p.id)} v${p.version}</option>`).join("");
+  if (keep) select.value = keep;
+  else if (plans.length) {
+    const newest = ctx.store.latest.plan_announcements;
+    if (newest) select.value = `${newest.plan_id}@${newest.plan_version}`;
+  }
+}
+
+export function onLive(ctx, what) {
+  if (what === "health" || what === "snapshot") {
+    document.getElementById("gateway-missing").hidden = ctx.store.health["robot-gateway"] === true;
+  }
+  if (what === "robot_state") showState(ctx.store.latest.robot_state);
+  if (what === "pen_trace" || what === "snapshot") showTrace(ctx);
+}
+
+// Progress from whichever counters the gateway's state carries.
+export function progressOf(state) {
+  const pairs = [["moves_done", "moves_total"], ["move_index", "moves"], ["executed", "total"], ["last_executed", "moves"]];
+  for (const [done, total] of pairs) {
+    if (typeof state[done] === "number" && typeof state[total] === "number" && state[total] > 0) {
+      return { done: state[done], total: state[total] };
+    }
+  }
+  if (typeof state.progress === "number") return { done: state.progress, total: 1 };
+  return null;
+}
+
+function showState(state) {
+  const rows = Object.entries(state).filter(([k, v]) => !["schema", "v"].includes(k) && (typeof v !== "object" || v === null))
+    .map(([k, v]) => [k, typeof v === "number" ? fmt(v, Number.isInteger(v) ? 0 : 2) : String(v)]);
+  document.getElementById("robot-state").innerHTML = kvRows(rows);
+  const progress = progressOf(state);
+  if (progress) {
+    const share = Math.max(0, Math.min(1, progress.done / progress.total));
+    document.getElementById("run-progress-bar").style.width = `${(100 * share).toFixed(1)}%`;
+    document.getElementById("run-progress-text").textContent = progress.total === 1
+      ? `${fmt(100 * share, 0)} %` : `move ${progress.done} of ${progress.total}`;
+  } else if (state.state) {
+    document.getElementById("run-progress-text").textContent = String(state.state);
+  }
+}
+
+function showRefusals(refusals) {
+  document.getElementById("run-refusals").innerHTML = refusals.length
+    ? `<p>Refused moves:</p><table class="grid"><tr><th>move</th><th>reason</th></tr>`
+      + refusals.map((r) => `<tr><td>${esc(r.move)}</td><td>${esc(r.reason)}</td></tr>`).join("") + "</table>"
+    : "<p>The plan passes the robot's checks.</p>";
+}
+
+// How far the pen trace lies from the demonstration (nearest demonstrated point), user frame.
+function showTrace(ctx) {
+  const runs = ctx.penRuns(ctx.store.latest.pen_trace);
+  const points = runs.flat();
+  const box = document.getElementById("run-trace");
+  if (!points.length) { box.textContent = "No pen trace yet."; return; }
+  const plan = ctx.shown.plan;
+  const frame = userFrame(plan && plan.user_frame) || userFrame(ctx.store.latest.user_frame);
+  let text = `Pen trace: ${points.length} points in ${runs.length} run(s).`;
+  if (frame && ctx.shown.demoSamples) {
+    const demo = thin(ctx.shown.demoSamples, 4000).map((s) => toUser(frame, s.slice(1, 4)));
+    const distances = thin(points, 1500).map((p) => Math.min(...demo.map((q) => norm(sub(p, q))))).sort((a, b) => a - b);
+    const median = distances[Math.floor(distances.length / 2)], max = distances[distances.length - 1];
+    text += ` Distance to the nearest demonstrated tip position: median ${fmt(median, 2)} mm, max ${fmt(max, 2)} mm.`;
+  }
+  box.textContent = text;
+  box.id = "run-trace";
+  box.classList.toggle("muted", false);
+  box.dataset.points = String(points.length);
+}

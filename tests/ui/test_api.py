@@ -1,0 +1,148 @@
+"""The JSON API against a real router, the real calibrator and planner, and `pbdcell ui` itself."""
+import json
+import time
+
+import httpx
+import pytest
+
+from pbdcell_ui.actions import CHANGES, READS
+from tests.ui.uicell import OPERATOR, PASSWORD, start_ui, wait_for_health
+
+
+@pytest.fixture(scope="module")
+def ui(ui_cell):
+    processes, directory = ui_cell.processes, ui_cell.directory
+    processes.start("calibrator", "calibrator", "--db-path", str(directory / "calibrator.sqlite"))
+    processes.start("planner", "planner", "--db-path", str(directory / "planner.sqlite"))
+    base = start_ui(processes, directory, "--session-ttl-s", "3")
+    wait_for_health(base, ("calibrator", "planner", "ui"))
+    return base
+
+
+@pytest.fixture
+def processes(ui_cell):
+    return ui_cell.processes
+
+
+def logged_in(base: str) -> httpx.Client:
+    client = httpx.Client(base_url=base, timeout=15.0)
+    reply = client.post("/api/login", json={"operator": OPERATOR, "password": PASSWORD})
+    assert reply.status_code == 200, reply.text
+    client.headers["X-CSRF-Token"] = reply.json()["csrf_token"]
+    return client
+
+
+def test_openapi_documents_every_action_and_page_is_served(ui):
+    schema = httpx.get(f"{ui}/openapi.json").json()
+    for action in CHANGES:
+        body = schema["paths"][f"/api/cmd/{action.service}/{action.command}"]["post"]
+        assert body["summary"] == action.summary
+    for action in READS:
+        assert "get" in schema["paths"][f"/api/{action.service}/{action.command}"]
+    plan = schema["components"]["schemas"]["PlanArgs"]["properties"]
+    assert {"tolerance_mm", "work_angle_deg", "travel_angle_deg", "weld_speed_mm_s"} <= set(plan)
+    page = httpx.get(f"{ui}/")
+    assert page.status_code == 200 and "<title>pbdcell</title>" in page.text
+    assert httpx.get(f"{ui}/static/js/main.js").headers["content-type"].startswith("text/javascript")
+
+
+def test_watching_needs_no_login_but_changing_does(ui):
+    state = httpx.get(f"{ui}/api/state").json()
+    assert state["cell_id"] == "test" and state["operator"] is None
+    assert httpx.get(f"{ui}/api/calibrator/history").json() == {"result": []}
+    refused = httpx.post(f"{ui}/api/cmd/planner/start_demo", json={})
+    assert refused.status_code == 401 and "log in" in refused.json()["error"]
+
+
+def test_login_sets_strict_cookies_and_refuses_wrong_passwords(ui):
+    wrong = httpx.post(f"{ui}/api/login", json={"operator": OPERATOR, "password": "guess"})
+    assert wrong.status_code == 401 and wrong.json() == {"error": "wrong operator name or password"}
+    reply = httpx.post(f"{ui}/api/login", json={"operator": OPERATOR, "password": PASSWORD})
+    cookies = reply.headers.get_list("set-cookie")
+    session = next(c for c in cookies if c.startswith("pbd_session="))
+    csrf = next(c for c in cookies if c.startswith("pbd_csrf="))
+    assert "HttpOnly" in session and "SameSite=strict" in session
+    assert "HttpOnly" not in csrf and "SameSite=strict" in csrf
+    assert reply.json()["csrf_token"] in csrf
+
+
+def test_a_change_without_the_csrf_token_is_refused(ui):
+    client = logged_in(ui)
+    del client.headers["X-CSRF-Token"]
+    assert client.post("/api/cmd/planner/start_demo", json={}).status_code == 403
+    client.headers["X-CSRF-Token"] = "forged"
+    assert client.post("/api/cmd/planner/start_demo", json={}).status_code == 403
+
+
+def test_commands_reach_the_services_with_the_operator(ui, processes):
+    client = logged_in(ui)
+    started = client.post("/api/cmd/planner/start_demo", json={})
+    assert started.status_code == 200, started.text
+    demo_id = started.json()["result"]["demonstration_id"]
+    stopped = client.post("/api/cmd/planner/stop_demo", json={}).json()["result"]
+    assert stopped["id"] == demo_id
+    demos = client.get("/api/planner/list_demos").json()["result"]
+    assert [d["operator"] for d in demos if d["id"] == demo_id] == [OPERATOR]
+    assert client.post("/api/cmd/calibrator/start_edge", json={"edge": "x"}).json()["result"]["buffer"]
+    assert client.post("/api/cmd/calibrator/stop_edge", json={}).status_code == 200
+    logged = [json.loads(line) for line in processes.log("ui").splitlines() if line.startswith("{")]
+    commands = [(e["service"], e["command"], e["operator"]) for e in logged if e["msg"] == "command"]
+    assert ("planner", "start_demo", OPERATOR) in commands and ("calibrator", "start_edge", OPERATOR) in commands
+    assert '"operator": "alice"' in processes.log("planner")
+
+
+@pytest.mark.parametrize("path, body, status, message", [
+    ("/api/cmd/calibrator/start_edge", {"edge": "q"}, 422, "body.edge"),
+    ("/api/cmd/calibrator/start_edge", {"edge": "x", "speed": 3}, 422, "body.speed"),
+    ("/api/cmd/planner/plan", {"demonstration_id": "d", "tolerance_mm": -1}, 422, "body.tolerance_mm"),
+    ("/api/cmd/planner/plan", {"demonstration_id": "no-such-demo"}, 409, "planner plan"),
+    ("/api/cmd/calibrator/compute", {}, 409, "calibrator compute"),
+    ("/api/cmd/calibrator/make_current", {"id": "nope"}, 409, "calibrator make_current"),
+])
+def test_bad_requests_get_clear_json_answers(ui, path, body, status, message):
+    reply = logged_in(ui).post(path, json=body)
+    assert reply.status_code == status, reply.text
+    assert message in reply.json()["error"]
+    assert "Traceback" not in reply.text
+
+
+def test_bad_reads_and_unknown_paths_are_json_too(ui):
+    missing = httpx.get(f"{ui}/api/planner/get_plan", params={"id": "no-plan"})
+    assert missing.status_code == 409 and "planner get_plan" in missing.json()["error"]
+    assert httpx.get(f"{ui}/api/planner/get_plan").status_code == 422
+    assert httpx.get(f"{ui}/api/planner/pdl2", params={"id": "no-plan"}).status_code == 409
+    assert httpx.get(f"{ui}/api/nothing-here").json() == {"error": "Not Found"}
+    not_json = httpx.post(f"{ui}/api/login", content=b"operator=alice", headers={"content-type": "text/plain"})
+    assert not_json.status_code == 422 and "error" in not_json.json()
+
+
+def test_a_command_to_a_service_that_is_not_running_is_503(ui):
+    """This module's cell has no robot-gateway."""
+    reply = logged_in(ui).post("/api/cmd/robot-gateway/arm", json={})
+    assert reply.status_code == 503 and "robot-gateway" in reply.json()["error"]
+
+
+def test_sessions_expire(ui):
+    client = logged_in(ui)  # the UI runs with --session-ttl-s 3
+    assert client.get("/api/me").json()["operator"] == OPERATOR
+    time.sleep(3.2)
+    assert client.get("/api/me").json()["operator"] is None
+    assert client.post("/api/cmd/planner/start_demo", json={}).status_code == 401
+
+
+def test_events_stream_starts_with_a_snapshot_and_carries_health(ui, processes):
+    """Last in the module: it stops the planner."""
+    previous, health = "", {}
+    with httpx.stream("GET", f"{ui}/api/events", timeout=10.0) as stream:
+        lines = stream.iter_lines()
+        assert next(lines) == "event: snapshot"
+        snapshot = json.loads(next(lines).removeprefix("data: "))
+        assert snapshot["health"]["planner"] is True and snapshot["health"]["ui"] is True
+        processes.stop(next(proc for name, proc, _ in processes.children if name == "planner"))
+        for line in lines:
+            if line.startswith("data: ") and previous == "event: health":
+                health = json.loads(line.removeprefix("data: "))
+                if health.get("planner") is False:
+                    break
+            previous = line
+    assert health["calibrator"] is True
