@@ -12,7 +12,7 @@ from pbdcell.planning.orientation import aws_angles_deg, matrix_from_zyz
 from pbdcell.planning.plan_geometry import programmed_seams
 from pbdcell.planning.plan_moves import travel_directions
 from pbdcell.planning.synthetic import DemoScript, render
-from pbdcell.seams import s_seam, straight_seam
+from pbdcell.seams import Line, SeamPath, s_seam, straight_seam
 
 
 def plan_of(demo, settings=None, **kwargs):
@@ -181,3 +181,13 @@ def test_bad_frames_are_refused_clearly():
         plan_demonstration(t, p, np.zeros(2), np.eye(3))
     with pytest.raises(DemonstrationError, match="tolerance"):
         replace(PlannerSettings(), tolerance_mm=0)
+
+
+def test_a_sharp_corner_traced_without_slowing_down_is_not_cut():
+    truth = SeamPath([Line((0, 0, 0), (80, 0, 0)), Line((80, 0, 0), (80, 60, 0)), Line((80, 60, 0), (0, 60, 0))])
+    demo = render(DemoScript(start=(0, 0, 100), seed=1).demonstrate(truth, speed_mm_s=30, unevenness=0.3), seed=1)
+    errors = {}
+    for preserve in (True, False):
+        plan = plan_of(demo, PlannerSettings(preserve_corners=preserve))
+        errors[preserve] = max(form_errors(programmed_seams(plan)["seam-1"], truth))
+    assert errors[True] < 0.4 and errors[False] > 3 * errors[True]

@@ -81,3 +81,20 @@ def test_attach_ends_replaces_the_jitter_at_the_rest_points():
     assert np.all(np.linalg.norm(path[1:-1] - start, axis=1) > 0.3)
     assert np.all(np.linalg.norm(path[1:-1] - end, axis=1) > 0.3)
     assert len(attach_ends(start + jitter, start, end + 0.1, 0.3)) == 2
+
+
+def test_corners_keep_their_shape_and_smooth_paths_are_untouched():
+    t = np.arange(0, 4, 1 / 120)
+    # A right-angle corner at t = 2 s, taken at 30 mm/s without slowing down.
+    corner = np.column_stack([30 * np.minimum(t, 2), 30 * np.maximum(t - 2, 0), np.zeros_like(t)])
+    track = resample_uniform(t, corner, 0.5)
+    cut = np.abs(smoothed_positions(track, 0.5, preserve_corners=False) - corner).max()
+    kept = np.abs(smoothed_positions(track, 0.5) - corner).max()
+    assert cut > 0.5 and kept < 0.05
+    # On a smooth noisy path the one-sided fits hardly ever win, and change nothing much.
+    noisy = circle(t) + RNG.normal(0, 0.1, corner.shape)
+    track = resample_uniform(t, noisy, 0.5)
+    plain = smoothed_positions(track, 0.5, preserve_corners=False)
+    preserved = smoothed_positions(track, 0.5)
+    assert np.mean(np.any(plain != preserved, axis=1)) < 0.05
+    assert np.abs(preserved - circle(t))[60:-60].max() < 2 * np.abs(plain - circle(t))[60:-60].max()

@@ -233,7 +233,7 @@ def sample_primitives(primitives: list[Primitive], spacing_mm: float) -> np.ndar
     return np.concatenate(chunks)
 
 
-def distance_to_polyline(points: np.ndarray, polyline: np.ndarray, neighbours: int = 8) -> np.ndarray:
+def distance_to_polyline(points: np.ndarray, polyline: np.ndarray, neighbours: int = 4) -> np.ndarray:
     """Distance of each point to the polyline, through the edges at its nearest vertices.
 
     Exact whenever the nearest edge touches one of the `neighbours` nearest vertices,
@@ -257,7 +257,7 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray, neighbours: i
     return best
 
 
-def max_deviation(primitives: list[Primitive], polyline, spacing_mm: float = 0.05) -> float:
+def max_deviation(primitives: list[Primitive], polyline, spacing_mm: float = 0.1) -> float:
     """Two-sided (Hausdorff) distance between the primitives and the polyline, mm.
 
     The primitives are sampled every `spacing_mm`, so the figure is exact to within

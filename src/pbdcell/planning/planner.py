@@ -28,6 +28,7 @@ class DemonstrationError(PbdError):
 class PlannerSettings:
     tolerance_mm: float = 0.2            # path approximation, end to end (see noise_margin_sigmas)
     smoothing_window_s: float = 0.5      # Savitzky-Golay window over the tip stream
+    preserve_corners: bool = True        # one-sided fits where a centred one would cut a corner
     noise_margin_sigmas: float = 3.0     # share of the tolerance kept for the smoothed path's own error
     arcs: bool = True                    # False: lines only
     max_arc_sweep_deg: float = 240.0
@@ -117,7 +118,8 @@ def smoothed_seams(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation,
         context = span.context_s or (span.t_start_s, span.t_end_s)
         part = track.between(*context)
         inside = (part.t_s >= span.t_start_s) & (part.t_s <= span.t_end_s) & (part.run >= 0)
-        smooth = smoothed_positions(part, settings.smoothing_window_s)[inside]
+        smooth = smoothed_positions(part, settings.smoothing_window_s,
+                                    preserve_corners=settings.preserve_corners)[inside]
         if len(smooth) and span.start_mm is not None:
             smooth = attach_ends(smooth, span.start_mm, span.end_mm, 2.0 * fit_tolerance)
         elif len(smooth):

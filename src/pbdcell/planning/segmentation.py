@@ -186,7 +186,7 @@ def segment_track(track: Track, rules: SegmentationRules = SegmentationRules(),
     warnings: list[str] = []
     t = track.t_s
     # Lightly smoothed positions, so that a single noisy frame is no lift and no move.
-    smooth = smoothed_positions(track, rules.filter_window_s)
+    smooth = smoothed_positions(track, rules.filter_window_s, preserve_corners=False)
     noise = float(np.linalg.norm(noise_sigma_mm(track))) * smoothing_gain(rules.filter_window_s, track.dt_s)
     rests = find_rests(smooth, track.dt_s, rules, noise)
     z = smooth[:, 2]

@@ -87,7 +87,8 @@ def local_polynomial(values: np.ndarray, weights: np.ndarray, window: int, order
     out = np.full(values.shape, np.nan)
     missing = np.ones(len(values), dtype=bool)
     for widening in range(MAX_WIDENING + 1):
-        fitted = _local_polynomial_once(values, weights, window, order, deriv)
+        coefficients, _ = _window_fits(values, weights, window, order)
+        fitted = coefficients[:, deriv] / ((window // 2) ** deriv)
         fill = missing & np.all(np.isfinite(fitted), axis=1)
         out[fill] = fitted[fill]
         missing &= ~fill
@@ -98,11 +99,57 @@ def local_polynomial(values: np.ndarray, weights: np.ndarray, window: int, order
 
 
 MAX_WIDENING = 2
+# A centred fit this many times worse (residual per degree of freedom) than a one-sided
+# one straddles a corner; pure noise keeps the ratio near 1.
+CORNER_RATIO = 3.0
 
 
-def _local_polynomial_once(values: np.ndarray, weights: np.ndarray, window: int, order: int,
-                           deriv: int) -> np.ndarray:
-    """One pass of `local_polynomial` with a fixed window.
+def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window: int, order: int,
+                                 side_order: int = 2) -> np.ndarray:
+    """`local_polynomial` (deriv 0) that does not round corners off.
+
+    A hand tracing a sharp corner without slowing down makes a kink in time that no
+    centred polynomial can follow: it cuts the corner by a good part of a millimetre.
+    At every point the centred fit competes with the two one-sided fits of `side_order`
+    (the window ending there and the window starting there); where the centred fit's
+    residual per degree of freedom is more than CORNER_RATIO times the better side's,
+    the better side is used (at measured samples only). Elsewhere this is exactly
+    `local_polynomial`.
+    """
+    smoothed = local_polynomial(values, weights, window, order)
+    _, centred_noise = _window_fits(values, weights, window, order)
+    side, side_noise = _window_fits(values, weights, window, side_order)
+    half = window // 2
+    # The window ending at i is the one centred at i - half, evaluated at its end u = +1;
+    # the window starting at i is centred at i + half, evaluated at u = -1.
+    at_end = side.sum(axis=1)
+    at_start = (side * (-1.0) ** np.arange(side_order + 1)[None, :, None]).sum(axis=1)
+
+    def shifted(array: np.ndarray, by: int) -> np.ndarray:
+        out = np.full_like(array, np.nan)
+        if by > 0:
+            out[by:] = array[:-by]
+        else:
+            out[:by] = array[-by:]
+        return out
+
+    ending, ending_noise = shifted(at_end, half), shifted(side_noise, half)
+    starting, starting_noise = shifted(at_start, -half), shifted(side_noise, -half)
+    with np.errstate(invalid="ignore"):
+        use_end = (ending_noise <= starting_noise) | np.isnan(starting_noise)
+        best_noise = np.where(use_end, ending_noise, starting_noise)
+        corner = centred_noise > CORNER_RATIO * best_noise
+    best = np.where(use_end[:, None], ending, starting)
+    # Only at measured samples: inside an occlusion a one-sided fit would extrapolate.
+    corner &= np.all(np.isfinite(best), axis=1) & weights.astype(bool)
+    smoothed[corner] = best[corner]
+    return smoothed
+
+
+def _window_fits(values: np.ndarray, weights: np.ndarray, window: int, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Centred fits at every grid point: coefficients (M, order + 1, 3) in the offset
+    scaled to [-1, 1] over the window, and the residual variance per degree of freedom
+    (M,); NaN where fewer than half the window's samples are measured.
 
     The fits use running sums of powers of the offset (one correlation per moment), so
     the cost is linear in the number of samples.
@@ -115,12 +162,16 @@ def _local_polynomial_once(values: np.ndarray, weights: np.ndarray, window: int,
     moments = np.stack([correlate1d(w, u ** m, mode="constant") for m in range(2 * order + 1)], axis=1)
     normal = moments[:, np.add.outer(np.arange(order + 1), np.arange(order + 1))]   # (M, k, k)
     rhs = np.stack([correlate1d(y, u ** m, axis=0, mode="constant") for m in range(order + 1)], axis=1)
-    enough = correlate1d(w, np.ones(window), mode="constant") >= max(order + 2, half + 1)
-    out = np.full(values.shape, np.nan)
+    count = moments[:, 0]
+    enough = count >= max(order + 2, half + 1)
+    coefficients = np.full((len(values), order + 1, values.shape[1]), np.nan)
+    noise = np.full(len(values), np.nan)
     if np.any(enough):
-        coefficients = np.linalg.solve(normal[enough], rhs[enough])             # (M', k, 3)
-        out[enough] = coefficients[:, deriv] / (half ** deriv)
-    return out
+        coefficients[enough] = np.linalg.solve(normal[enough], rhs[enough])
+        squares = correlate1d(np.sum(y * y, axis=1), np.ones(window), mode="constant")
+        residual = squares[enough] - np.einsum("nkd,nkd->n", coefficients[enough], rhs[enough])
+        noise[enough] = np.maximum(residual, 0.0) / (count[enough] - order - 1)
+    return coefficients, noise
 
 
 def _filter_runs(track: Track, apply) -> np.ndarray:
@@ -137,17 +188,20 @@ def _filter_runs(track: Track, apply) -> np.ndarray:
     return out
 
 
-def smoothed_positions(track: Track, window_s: float, polyorder: int = 3, median_window: int = 5) -> np.ndarray:
+def smoothed_positions(track: Track, window_s: float, polyorder: int = 3, median_window: int = 5,
+                       preserve_corners: bool = True) -> np.ndarray:
     """(M, 3) median- then Savitzky-Golay-smoothed positions; NaN inside long gaps.
 
     Only measured samples enter the fits; grid points in short occlusions get the value
-    of the local fit through the measurements around them.
+    of the local fit through the measurements around them. With `preserve_corners`,
+    sharp corners keep their shape (`corner_preserving_polynomial`).
     """
     window = odd_window(window_s, track.dt_s, polyorder + 2)
+    fit = corner_preserving_polynomial if preserve_corners else local_polynomial
 
     def smooth(points: np.ndarray, measured: np.ndarray) -> np.ndarray:
         despiked = median_filter(points, size=(median_window, 1), mode="nearest")
-        return local_polynomial(despiked, measured, window, polyorder)
+        return fit(despiked, measured, window, polyorder)
 
     return _filter_runs(track, smooth)
 
