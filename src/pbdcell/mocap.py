@@ -16,7 +16,7 @@ def frame_markers_mm(frame: dict) -> tuple[list[list[float]], list[int]]:
     """
     labeled = frame.get("labeled_markers") or []
     if labeled:
-        visible = [m for m in labeled if not (m.get("params", 0) & OCCLUDED)]
+        visible = [m for m in labeled if not ((m.get("params") or 0) & OCCLUDED)]
         return [_mm(m["position"]) for m in visible], [int(m["id"]) for m in visible]
     points = [_mm(p) for p in frame.get("unlabeled_markers") or []]
     if not points:

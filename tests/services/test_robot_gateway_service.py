@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pbdcell import seams
-from pbdcell.bus.contract import ROBOT_STATE, TOPICS
+from pbdcell.bus.contract import PEN_TRACE, ROBOT_STATE, TOPICS
 from pbdcell.bus.service import request
 from pbdcell.form_error import planned_seam_paths
 from pbdcell.planning.synthetic import DemoScript, render
@@ -42,6 +42,13 @@ def robot_state(session) -> dict:
         if reply.ok is not None:
             return ROBOT_STATE.decode(reply.ok.payload.to_bytes())
     raise AssertionError("no robot state")
+
+
+def pen_trace(session) -> dict:
+    for reply in session.get(TOPICS["pen_trace"].key_for("test"), timeout=2.0):
+        if reply.ok is not None:
+            return PEN_TRACE.decode(reply.ok.payload.to_bytes())
+    raise AssertionError("no pen trace on the bus")
 
 
 def wait_state(session, wanted, timeout_s=60.0) -> dict:
@@ -92,14 +99,17 @@ def test_a_plan_runs_on_the_simulated_controller_only_when_clear_and_armed(cell,
     events = [e["state"] for e in ok(gateway("run_events", {"id": runs[0]["id"]}))]
     assert events[:4] == ["loaded", "cell_clear", "armed", "start"] and events[-1] == "done"
 
-    # The controller's pen trace follows the plan's own geometry (the simulator is exact).
-    processes.stop(cell["sim"])
-    trace = json.loads(cell["trace"].read_text())
-    pen = np.array(trace["p_mm"])[np.array(trace["process"], dtype=bool)]
+    # The controller's pen trace (on the bus, and in its file) follows the plan's geometry: the simulator is exact.
     stored = ok(request(bus_session, "test", "planner", "get_plan", {"id": cell["plan"]["plan_id"]}))
     planned = planned_seam_paths(stored["plan"])["seam-1"]
-    assert len(pen) > 100
-    assert planned.distance_to(pen).max() < 0.01
+    on_bus = pen_trace(bus_session)
+    assert on_bus["moves"] == loaded["moves"]
+    processes.stop(cell["sim"])
+    trace = json.loads(cell["trace"].read_text())
+    in_file = np.array(trace["p_mm"])[np.array(trace["process"], dtype=bool)]
+    for pen in (np.array(on_bus["points_mm"]), in_file):
+        assert len(pen) > 100
+        assert planned.distance_to(pen).max() < 0.01
 
 
 def test_a_stop_halts_the_run(cell, bus_session):

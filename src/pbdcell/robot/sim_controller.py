@@ -43,6 +43,8 @@ from pyftpdlib.servers import FTPServer
 
 from pbdcell.errors import PbdError
 from pbdcell.robot import motion, records, safety
+from pbdcell.robot.joint_motion import CellKinematics, JointPath
+from pbdcell.robot.kinematics import KinematicsError
 from pbdcell.robot.plan_records import parse_plan_file
 from pbdcell.robot.records import RecordError
 from pbdcell.robot.stream_protocol import BadInput, MoveQueued, PlanOpened, StopRequested, StreamReceiver
@@ -98,8 +100,9 @@ class SimController:
         self._stopping = threading.Event()
         self._threads: list[threading.Thread] = []
         self._trace_lock = threading.Lock()
-        self._runs: list[dict] = []          # {"start": [x,y,z], "moves": [move dicts]}
+        self._runs: list[dict] = []          # {"start": [x,y,z], "moves": [dicts], "elements": [...]}
         self._motion_lock = threading.Lock() # one plan moves the arm at a time
+        self._cell = CellKinematics(limits.user_frame_in_base, limits.tool_in_flange, limits.joint_limits)
         self._load_state()
         self.ftp_port = self.tcp_port = 0
 
@@ -122,10 +125,12 @@ class SimController:
         self.last_executed = int(state.get("last_executed", 0))
         self.position_mm = list(state.get("position_mm", self.limits.home_mm))
         self.orientation_zyz = state.get("orientation_zyz")
+        self.joints_deg = state.get("joints_deg")
 
     def _save_state(self) -> None:
         state = {"plan_tag": self.plan_tag, "last_executed": self.last_executed,
-                 "position_mm": self.position_mm, "orientation_zyz": self.orientation_zyz}
+                 "position_mm": self.position_mm, "orientation_zyz": self.orientation_zyz,
+                 "joints_deg": self.joints_deg}
         temporary = self.root / (STATE_FILE + ".tmp")
         temporary.write_text(json.dumps(state))
         os.replace(temporary, self.root / STATE_FILE)
@@ -176,19 +181,33 @@ class SimController:
 
     # ---- motion -----------------------------------------------------------------------
     def _execute(self, move: dict, new_run: bool) -> safety.Refusal | None:
-        """Run one move: reach check, then (scaled) real time, then record it on the trace."""
-        refusal = safety.reach_refusal(move["seq"] - 1, self.position_mm, self.orientation_zyz, move, self.limits)
-        if refusal is not None:
-            return refusal
+        """Run one move: NS-16 check, then (scaled) real time, then record it on the trace."""
+        index = move["seq"] - 1
+        start_zyz = self.orientation_zyz or move["orientation_zyz"]
+        try:
+            start_joints = (np.asarray(self.joints_deg) if self.joints_deg is not None
+                            else self._cell.joints_for(self.position_mm, start_zyz))
+            end_joints = self._cell.joints_for(move["to"], move["orientation_zyz"], start_joints)
+        except KinematicsError as error:
+            return safety.Refusal(index, "reach", f"target {move['to']} mm: {error}")
+        if move["type"] == "joint":
+            element = JointPath(self._cell, start_joints, end_joints)
+        else:
+            refusal = safety.reach_refusal(index, self.position_mm, start_zyz, move, self.limits)
+            if refusal is not None:
+                return refusal
+            (element,) = motion.move_elements(self.position_mm, [move])
         with self._trace_lock:
             if new_run or not self._runs:
-                self._runs.append({"start": list(self.position_mm), "moves": []})
+                self._runs.append({"start": list(self.position_mm), "moves": [], "elements": []})
             self._runs[-1]["moves"].append(move)
-            path = motion.segments(self.position_mm, [move])
+            self._runs[-1]["elements"].append(element)
+        path = motion.segments(self.position_mm, [move], [element])
         delay = max(self.min_move_s, motion.duration_s(path) * self.time_scale)
         if delay > 0:
             self._stopping.wait(delay)
         self.position_mm, self.orientation_zyz = list(move["to"]), list(move["orientation_zyz"])
+        self.joints_deg = [float(q) for q in end_joints]
         self.last_executed = move["seq"]
         self._save_state()
         return None
@@ -197,15 +216,16 @@ class SimController:
         """Plain data for a state display: plan, last executed move, TCP position (user frame)."""
         return {"plan_tag": self.plan_tag, "last_executed": self.last_executed,
                 "position_mm": list(self.position_mm), "orientation_zyz_deg": self.orientation_zyz,
+                "joints_deg": self.joints_deg,
                 "ftp_port": self.ftp_port, "tcp_port": self.tcp_port}
 
     def trace(self, dt_s: float = 0.01) -> dict:
         """Tool-centre path of everything executed (user frame, mm) and where the torch was on."""
         with self._trace_lock:
-            runs = [{"start": run["start"], "moves": list(run["moves"])} for run in self._runs]
+            runs = [{key: list(value) for key, value in run.items()} for run in self._runs]
         pieces, t0 = [], 0.0
         for run in runs:
-            path = motion.segments(run["start"], run["moves"])
+            path = motion.segments(run["start"], run["moves"], run["elements"])
             samples = motion.sample(path, dt_s, t0)
             samples["seq"] = np.array([run["moves"][i]["seq"] for i in samples["move_index"]], dtype=int)
             pieces.append(samples)
@@ -388,6 +408,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--root", default=None, help="the controller's UD: directory (default: a temporary one)")
     parser.add_argument("--trace-out", default=None, help="write the trace here on exit (.csv or .json)")
     parser.add_argument("--time-scale", type=float, default=1.0, help="1 = real time, 0 = as fast as possible")
+    parser.add_argument("--no-bus", action="store_true", help="do not publish the tool path and pen trace on the bus")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s sim-robot %(message)s")
     logging.getLogger("pyftpdlib").setLevel(logging.WARNING)
@@ -404,7 +425,18 @@ def main(argv: list[str]) -> int:
         return 1
     print(f"sim-robot: FTP {HOST}:{controller.ftp_port} (user {FTP_USER}), TCP {HOST}:{controller.tcp_port}, "
           f"root {root}", flush=True)
-    done.wait()
+    if args.no_bus:
+        done.wait()
+    else:
+        from pbdcell.bus.config import load_bus_config
+        from pbdcell.bus.service import running
+        from pbdcell.robot.sim_robot_bus import SimRobotBus
+
+        with running("sim-robot", load_bus_config()) as svc:
+            SimRobotBus(svc, controller)
+            svc.ready()
+            while not done.wait(0.2) and not svc.stop.is_set():
+                pass
     controller.stop()
     if args.trace_out:
         controller.write_trace(args.trace_out)

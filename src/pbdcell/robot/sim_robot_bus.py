@@ -1,0 +1,52 @@
+"""The simulated controller on the bus: its tool position per move and the pen trace of each run."""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from pbdcell.bus.contract import PEN_TRACE, ROBOT_TCP, TOPICS
+
+PATH_POINTS_MAX = 4000  # the whole tool path is decimated to this for the UI; the pen trace is not
+
+
+class SimRobotBus:
+    """Listens to a SimController's events and publishes `robot_tcp` and, at each run's end, `pen_trace`."""
+
+    def __init__(self, svc, controller, dt_s: float = 0.01) -> None:
+        self.controller, self.dt_s = controller, dt_s
+        self.tcp = svc.publisher(TOPICS["robot_tcp"], reliable=False)
+        self.pen = svc.publisher(TOPICS["pen_trace"], latched=True)
+        self._run_start = 0
+        self._executed = 0
+        self._lock = threading.Lock()
+        controller.add_listener(self.on_event)
+
+    def on_event(self, message: dict) -> None:
+        event = message.get("event")
+        if event == "program_loaded":
+            with self._lock:
+                self._run_start, self._executed = len(self.controller.trace(self.dt_s)["t_s"]), 0
+        elif event == "executed":
+            status = self.controller.status()
+            with self._lock:
+                self._executed += 1
+            self.tcp.send(ROBOT_TCP.build(position_mm=[float(v) for v in status["position_mm"]],
+                                          orientation_zyz=status["orientation_zyz_deg"], seq=int(message["seq"]),
+                                          process=bool(self._process_of(message["seq"]))))
+        elif event in ("done", "halted", "error"):
+            self.publish_trace()
+
+    def _process_of(self, seq: int) -> bool:
+        trace = self.controller.trace(self.dt_s)
+        on = trace["process"][trace["seq"] == seq]
+        return bool(on.any()) if len(on) else False
+
+    def publish_trace(self) -> None:
+        trace = self.controller.trace(self.dt_s)
+        with self._lock:
+            start, executed = self._run_start, self._executed
+        points, process = trace["p_mm"][start:], trace["process"][start:]
+        step = max(1, int(np.ceil(len(points) / PATH_POINTS_MAX)))
+        self.pen.send(PEN_TRACE.build(points_mm=points[process].tolist(), moves=executed,
+                                      path_mm=points[::step].tolist()))
