@@ -15,6 +15,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "router": ("pbdcell.bus.router", "run a Zenoh router (development and tests)"),
     "watch": ("pbdcell.bus.watch", "print live messages on a key expression"),
     "health": ("pbdcell.bus.health", "exit 0 if a service's liveliness token is on the bus (healthchecks)"),
+    "autopilot": ("pbdcell.autopilot", "drive the simulated cell through calibrate, teach, plan, run; print results"),
     "sim": ("pbdcell.simulation.motive_server", "simulated Motive: a NatNet server with a virtual operator"),
     "natnet": ("pbdcell.natnet.cli", "decode / encode NatNet packets"),
     "pointer": ("pbdcell.tracking.cli", "pointer model tools (pivot calibration)"),

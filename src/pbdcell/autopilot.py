@@ -1,0 +1,195 @@
+"""`pbdcell autopilot`: an operator for the simulated cell, from calibration to the weld trace.
+
+It watches the simulated Motive's ground truth and presses the buttons an operator
+would, when the virtual operator starts and ends each stroke: the X/Y edges of a
+calibration, then the next seam demonstration, then plans it, loads it on the robot
+gateway, declares the cell clear, arms and starts, and waits for the pen trace. Each
+cycle's result compares the cell's output with the truth: the calibration's error and
+the form error of the executed trace against the true seam (docs/simulation.md).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import queue
+import sys
+import time
+
+import numpy as np
+import zenoh
+
+from pbdcell import seams
+from pbdcell.bus.config import ConfigError, load_bus_config
+from pbdcell.bus.contract import PEN_TRACE, ROBOT_STATE, SIM_SCENARIO, SIM_TRUTH, TOPICS
+from pbdcell.bus.service import request
+from pbdcell.errors import PbdError
+from pbdcell.form_error import displacement_stats, path_form_error, planned_seam_paths
+
+SEAM_SCENARIOS = ("s_seam", "straight_seam")
+
+
+class AutopilotError(PbdError):
+    """The simulated cell did not do what a cycle needs."""
+
+
+def frame_errors(frame: dict, truth_frame: dict) -> dict:
+    origin = float(np.linalg.norm(np.array(frame["origin"]) - truth_frame["origin_mm"]))
+    measured, true = np.array(frame["rotation"]), np.array(truth_frame["rotation"])
+    angle = float(np.degrees(np.arccos(np.clip(measured[:, 0] @ true[:, 0], -1.0, 1.0))))
+    return {"origin_error_mm": origin, "x_axis_error_deg": angle}
+
+
+class Autopilot:
+    def __init__(self, session: zenoh.Session, cell_id: str, *, operator: str = "autopilot",
+                 run_robot: bool = True, transport: str | None = None) -> None:
+        self.session, self.cell_id, self.operator = session, cell_id, operator
+        self.run_robot, self.transport = run_robot, transport
+        self._events: queue.Queue = queue.Queue()
+        self._subs = [
+            session.declare_subscriber(TOPICS["sim_truth"].key_for(cell_id), self._on_truth),
+            session.declare_subscriber(TOPICS["sim_scenario"].key_for(cell_id), self._on_scenario),
+        ]
+
+    def _on_truth(self, sample: zenoh.Sample) -> None:
+        message = SIM_TRUTH.decode(sample.payload.to_bytes())
+        self._events.put(("phase", message["scenario"], message["phase"]))
+
+    def _on_scenario(self, sample: zenoh.Sample) -> None:
+        message = SIM_SCENARIO.decode(sample.payload.to_bytes())
+        self._events.put(("scenario", message["scenario"], message["truth"]))
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+
+    def command(self, service: str, name: str, args: dict | None = None, timeout_s: float = 30.0):
+        reply = request(self.session, self.cell_id, service, name, args, operator=self.operator, timeout_s=timeout_s)
+        if not reply["ok"]:
+            raise AutopilotError(f"{service} {name}: {reply['error']}")
+        return reply["result"]
+
+    def _next(self, deadline: float):
+        while time.monotonic() < deadline:
+            try:
+                return self._events.get(timeout=0.5)
+            except queue.Empty:
+                continue
+        raise AutopilotError("the simulated operator did not get there in time (is `pbdcell sim --publish-truth` running?)")
+
+    def cycle(self, timeout_s: float = 180.0) -> dict:
+        """Calibrate on the next calibration scenario, then demonstrate, plan and run the next seam."""
+        deadline = time.monotonic() + timeout_s
+        truths: dict[str, dict] = {}
+        while True:  # a calibration scenario that starts from now on
+            kind, scenario, payload = self._next(deadline)
+            if kind == "scenario" and scenario == "calibration":
+                truths[scenario] = payload
+                break
+        edge = None
+        while True:
+            kind, scenario, payload = self._next(deadline)
+            if kind == "scenario":
+                truths[scenario] = payload
+                if scenario in SEAM_SCENARIOS:
+                    break
+                continue
+            if scenario != "calibration":
+                continue
+            if payload in ("x_line", "y_line") and edge != payload:
+                edge = payload
+                self.command("calibrator", "start_edge", {"edge": payload[0]})
+            elif payload not in ("x_line", "y_line") and edge is not None:
+                self.command("calibrator", "stop_edge")
+                edge = None
+        calibration = self.command("calibrator", "compute")
+        time.sleep(0.3)  # the planner hears of the new frame before recording starts
+        seam_scenario = scenario
+        demo = self.command("planner", "start_demo")
+        while True:
+            kind, scenario, payload = self._next(deadline)
+            if kind == "scenario":
+                truths[scenario] = payload
+                if scenario != seam_scenario:
+                    break
+        demo = self.command("planner", "stop_demo")
+        planned = self.command("planner", "plan", {"demonstration_id": demo["id"]}, timeout_s=60.0)
+        plan = self.command("planner", "get_plan", {"id": planned["plan_id"]})["plan"]
+        truth = truths[seam_scenario]
+        result = {
+            "calibration": {"id": calibration["id"],
+                            **frame_errors(calibration["frame"], truths["calibration"]["user_frame"]),
+                            "predicted_transverse_at_1m_mm": calibration["frame"]["uncertainty"]["transverse_at_1m_mm"]},
+            "demonstration": {"id": demo["id"], "samples": demo["samples"], "scenario": seam_scenario},
+            "plan": {"id": planned["plan_id"], "version": planned["plan_version"], "moves": planned["moves"],
+                     "seams": [{k: s[k] for k in ("id", "lines", "arcs", "max_deviation_mm")} for s in plan["seams"]]},
+        }
+        true_paths = {sid: _true_path(seam) for sid, seam in truth["seams"].items()}
+        planned_paths = planned_seam_paths(plan)
+        if len(planned_paths) == len(true_paths) == 1:
+            result["plan"]["form_error"] = path_form_error(next(iter(planned_paths.values())),
+                                                           next(iter(true_paths.values())))
+        if self.run_robot:
+            result["run"] = self._run(planned["plan_id"], list(true_paths.values()), deadline)
+        return result
+
+    def _run(self, plan_id: str, true_paths: list, deadline: float) -> dict:
+        args = {"plan_id": plan_id} if self.transport is None else {"plan_id": plan_id, "transport": self.transport}
+        loaded = self.command("robot-gateway", "load_plan", args)
+        self.command("robot-gateway", "declare_clear", {"clear": True})
+        self.command("robot-gateway", "arm")
+        self.command("robot-gateway", "start")
+        while time.monotonic() < deadline:
+            state = self.command("robot-gateway", "status")
+            if state["state"] in ("done", "halted", "error"):
+                break
+            time.sleep(0.2)
+        else:
+            raise AutopilotError("the robot did not finish in time")
+        run = {"run_id": loaded["run_id"], "state": state["state"], "executed": state["executed"],
+               "count": state["count"], "reason": state["reason"]}
+        if state["state"] == "done":
+            time.sleep(0.3)
+            trace = _latched(self.session, TOPICS["pen_trace"].key_for(self.cell_id), PEN_TRACE)
+            if trace and trace["points_mm"]:
+                points = np.array(trace["points_mm"])
+                distances = np.min([path.distance_to(points) for path in true_paths], axis=0)
+                run["pen_trace_points"] = len(points)
+                run["form_error"] = displacement_stats(distances)
+        return run
+
+
+def _true_path(seam: dict):
+    builders = {"s_seam": seams.s_seam, "straight_seam": seams.straight_seam}
+    return builders[seam["kind"]](**seam["params"])
+
+
+def _latched(session: zenoh.Session, key: str, schema) -> dict | None:
+    for reply in session.get(key, timeout=2.0):
+        if reply.ok is not None:
+            return schema.decode(reply.ok.payload.to_bytes())
+    return None
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="pbdcell autopilot", description=__doc__)
+    parser.add_argument("--cycles", type=int, default=1)
+    parser.add_argument("--no-robot", action="store_true", help="stop after planning")
+    parser.add_argument("--transport", choices=["socket", "ftp"], help="default: the gateway's own")
+    parser.add_argument("--timeout", type=float, default=300.0, help="seconds per cycle")
+    args = parser.parse_args(argv)
+    try:
+        bus = load_bus_config()
+    except ConfigError as error:
+        print(f"pbdcell autopilot: {error}", file=sys.stderr)
+        return 1
+    with zenoh.open(bus.zenoh_config_object()) as session:
+        pilot = Autopilot(session, bus.cell_id, run_robot=not args.no_robot, transport=args.transport)
+        try:
+            for _ in range(args.cycles):
+                print(json.dumps(pilot.cycle(args.timeout)), flush=True)
+        except (PbdError, KeyboardInterrupt) as error:
+            print(f"pbdcell autopilot: {error}", file=sys.stderr)
+            return 1
+        finally:
+            pilot.close()
+    return 0
