@@ -6,6 +6,8 @@
 3. Planner-stage form error on the S seam: programmed path against the true seam, from
    tip samples with mocap noise (no tracker, calibration or robot error in it), against
    the published cell's end-to-end 0.4 / 0.6 / 2.6 mm (median / IQR / max).
+4. Sharp corners traced without slowing down: worst form error with and without the
+   corner-preserving smoothing, at several hand speeds.
 
 Run: .venv/bin/python bench/planner.py [--trials N]
 """
@@ -22,7 +24,7 @@ from pbdcell.planning.fitting import fit_lines_and_arcs, rdp_lines, sample_primi
 from pbdcell.planning.plan_geometry import programmed_seams
 from pbdcell.planning.planner import smoothed_seams
 from pbdcell.planning.synthetic import DemoScript, render
-from pbdcell.seams import Arc, SeamPath, s_seam, straight_seam
+from pbdcell.seams import Arc, Line, SeamPath, s_seam, straight_seam
 
 RATE_HZ = 120.0
 
@@ -94,6 +96,29 @@ def form_error(trials: int) -> None:
           f"{pooled.max() / 2.6:.2f} (this stage only: no tracker, calibration or robot error)")
 
 
+def corners(trials: int) -> None:
+    truth = SeamPath([Line((0, 0, 0), (80, 0, 0)), Line((80, 0, 0), (80, 60, 0)), Line((80, 60, 0), (0, 60, 0))])
+    print(f"4. two right-angle corners traced at constant speed, tolerance 0.2 mm, {trials} demonstrations each")
+    print("   speed mm/s  worst error, corners kept  centred smoothing only  ratio  motions (kept)")
+    for speed in (10.0, 30.0, 50.0):
+        worst = {True: 0.0, False: 0.0}
+        motions = 0
+        for seed in range(trials):
+            script = DemoScript(start=(0, 0, 100), seed=seed).demonstrate(truth, speed_mm_s=speed, unevenness=0.3)
+            demo = render(script, seed=200 + seed)
+            for preserve in (True, False):
+                plan = plan_demonstration(demo.t_s, demo.tip_mocap_mm, demo.origin_mocap_mm, demo.R_mocap_from_user,
+                                          PlannerSettings(preserve_corners=preserve))
+                programmed = programmed_seams(plan)["seam-1"]
+                error = max(truth.distance_to(sample_primitives(list(programmed.elements), 0.1)).max(),
+                            programmed.distance_to(truth.sample(0.1)).max())
+                worst[preserve] = max(worst[preserve], error)
+                if preserve:
+                    motions = max(motions, len(programmed.elements))
+        print(f"   {speed:10.0f}  {worst[True]:24.3f}  {worst[False]:22.3f}  {worst[False] / worst[True]:5.1f}"
+              f"  {motions:14d}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=30)
@@ -102,6 +127,7 @@ def main() -> None:
     time_planning(args.repeats)
     motions_against_rdp([0.05, 0.1, 0.2, 0.5, 1.0])
     form_error(args.trials)
+    corners(max(args.trials // 3, 1))
 
 
 if __name__ == "__main__":

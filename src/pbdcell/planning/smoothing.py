@@ -110,10 +110,10 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
 
     A hand tracing a sharp corner without slowing down makes a kink in time that no
     centred polynomial can follow: it cuts the corner by a good part of a millimetre.
-    At every point the centred fit competes with the two one-sided fits of `side_order`
-    (the window ending there and the window starting there); where the centred fit's
-    residual per degree of freedom is more than CORNER_RATIO times the better side's,
-    the better side is used (at measured samples only). Elsewhere this is exactly
+    Where the centred fit's residual per degree of freedom is more than CORNER_RATIO
+    times that of a one-sided fit of `side_order` (the window ending at the point, or the
+    one starting there), a corner spoils it: the point takes the one-sided fit on its
+    own side of the corner (at measured samples only). Elsewhere this is exactly
     `local_polynomial`.
     """
     smoothed = local_polynomial(values, weights, window, order)
@@ -136,14 +136,30 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
     ending, ending_noise = shifted(at_end, half), shifted(side_noise, half)
     starting, starting_noise = shifted(at_start, -half), shifted(side_noise, -half)
     with np.errstate(invalid="ignore"):
-        use_end = (ending_noise <= starting_noise) | np.isnan(starting_noise)
-        best_noise = np.where(use_end, ending_noise, starting_noise)
-        corner = centred_noise > CORNER_RATIO * best_noise
-    best = np.where(use_end[:, None], ending, starting)
+        corner = centred_noise > CORNER_RATIO * np.fmin(ending_noise, starting_noise)
+    # Within each stretch a corner spoils, the corner is where the centred fit is worst;
+    # before it the window ending at the point is clean, after it the one starting there.
+    # (Choosing by the smaller residual instead lets a window with the corner at its far
+    # end win by chance, and an end evaluation is most sensitive to its end samples.)
+    best = np.full_like(smoothed, np.nan)
+    for first, last in _runs(corner):
+        apex = first + int(np.nanargmax(centred_noise[first:last + 1]))
+        for side, side_noise_here, span in ((ending, ending_noise, slice(first, apex + 1)),
+                                            (starting, starting_noise, slice(apex + 1, last + 1))):
+            with np.errstate(invalid="ignore"):
+                clean = centred_noise[span] > CORNER_RATIO * side_noise_here[span]
+            best[span][clean] = side[span][clean]
     # Only at measured samples: inside an occlusion a one-sided fit would extrapolate.
-    corner &= np.all(np.isfinite(best), axis=1) & weights.astype(bool)
-    smoothed[corner] = best[corner]
+    use = np.all(np.isfinite(best), axis=1) & weights.astype(bool)
+    smoothed[use] = best[use]
     return smoothed
+
+
+def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
+    """[first, last] index pairs of the runs of True in `flags`."""
+    padded = np.concatenate([[False], flags, [False]]).astype(np.int8)
+    edges = np.diff(padded)
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
 
 
 def _window_fits(values: np.ndarray, weights: np.ndarray, window: int, order: int) -> tuple[np.ndarray, np.ndarray]:
