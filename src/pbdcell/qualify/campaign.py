@@ -1,0 +1,217 @@
+"""The scripted qualification campaign on the simulated cell (library level, no bus).
+
+The published experiments, each on the simulated cell with the published noise model:
+scenarios -> tracker -> calibration -> planner -> exact robot motion, compared with the
+truth the simulator knows. Pure apart from the optional progress callback: a `Campaign`
+in, (report sections, raw arrays for plots) out.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Callable
+
+import numpy as np
+
+from pbdcell.calibration import fit_user_frame
+from pbdcell.form_error import planned_seam_paths
+from pbdcell.planning import PlannerSettings, plan_demonstration
+from pbdcell.planning.planner import smoothed_seams
+from pbdcell.robot import motion
+from pbdcell.seams import s_seam
+from pbdcell.simulation.noise import PUBLISHED_TIP_SIGMA_MM
+from pbdcell.simulation.scenarios import make_scenario
+from pbdcell.tracking import track
+
+from . import figures as fig
+from . import stages
+from .calibration_report import run_calibration_qualification
+
+Progress = Callable[[int, int, str], None]  # (done, total, what is running)
+
+CALIBRATION_METHODS = ("optimal", "paper")
+REPRODUCIBILITY_GROUPS = 5  # recalibrations the demonstrations are shared out over (ISO 5725 "laboratories")
+
+
+@dataclass(frozen=True)
+class Campaign:
+    seed: int = 1
+    dwell_s: float = 60.0            # pointer on the isostatic support
+    calibrations: int = 50           # repeated acquisitions, as the published N = 50
+    demonstrations: int = 30         # repeated demonstrations of the S seam
+    synthetic_trials: int = 1000     # the published synthetic test
+    sensitivity_trials: int = 100
+    tolerance_mm: float = 0.2        # planner tolerance
+    trace_step_s: float = 0.01       # sampling of the executed path (the pen trace)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+QUICK = Campaign(dwell_s=5.0, calibrations=4, demonstrations=4, synthetic_trials=30, sensitivity_trials=5)
+
+
+def tracked_tip(scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(frame indices, t_s, tip_mocap_mm) of every frame the tracker accepted.
+
+    The tracker sees every marker the bar streams (pointer, other objects, ghosts), in
+    no particular order, as in the cell; dropped frames never arrive."""
+    index, t, tip = [], [], []
+    for i in np.flatnonzero(~scenario.dropped):
+        markers = np.concatenate([scenario.pointer_markers_mm[i], scenario.other_markers_mm[i],
+                                  scenario.ghost_markers_mm[i]])
+        result = track(scenario.model, markers)
+        if result.ok:
+            index.append(i)
+            t.append(scenario.time_s[i])
+            tip.append(result.tip_mm)
+    return np.array(index, dtype=int), np.array(t), np.array(tip).reshape(-1, 3)
+
+
+def _tip_stage(campaign: Campaign) -> tuple[dict, dict]:
+    scenario = make_scenario("dwell", campaign.seed, duration_s=campaign.dwell_s)
+    _, _, tip = tracked_tip(scenario)
+    section = stages.tip_section(tip, scenario.world.R_mocap_from_camera, ("x", "y", "depth"), axes_frame="camera")
+    section["frames_streamed"] = scenario.frame_count
+    section["published_sigma_mm"] = list(PUBLISHED_TIP_SIGMA_MM)
+    deviation = (tip - tip.mean(axis=0)) @ scenario.world.R_mocap_from_camera
+    return section, {"tip_deviation_camera_mm": deviation}
+
+
+def _calibration_fits(seed: int) -> dict:
+    """One acquisition: the calibration strokes of a scenario, tracked and fitted both ways."""
+    scenario = make_scenario("calibration", seed)
+    index, _, tip = tracked_tip(scenario)
+    phase = scenario.phase[index]
+    options = dict(tip_radius=scenario.model.tip_radius_mm, cuboid_height=scenario.world.cuboid_height_mm)
+    fits = {method: fit_user_frame(tip[phase == "x_line"], tip[phase == "y_line"], method=method, **options)
+            for method in CALIBRATION_METHODS}
+    return {"fits": fits, "world": scenario.world}
+
+
+def _calibration_stage(campaign: Campaign, step: Callable[[str], None]) -> tuple[dict, list[dict]]:
+    acquisitions = []
+    for k in range(campaign.calibrations):
+        acquisitions.append(_calibration_fits(campaign.seed * 1000 + k))
+        step(f"calibration acquisition {k + 1}/{campaign.calibrations}")
+    world = acquisitions[0]["world"]
+    section = {}
+    for method in CALIBRATION_METHODS:
+        fits = [a["fits"][method] for a in acquisitions]
+        section[method] = stages.calibration_section(
+            [f.origin_mocap_mm for f in fits], [f.R_mocap_from_user for f in fits],
+            [f.to_json()["uncertainty"] for f in fits],
+            true_origin_mm=world.user_origin_mm, true_rotation=world.R_mocap_from_user)
+    frames = [a["fits"]["optimal"] for a in acquisitions]
+    return section, frames
+
+
+def canonical_transform(params: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(R, offset) mapping an S seam laid with `params` onto the canonical one: p' = R (p - offset).
+
+    Every demonstration lays the benchmark plate a little differently (the simulator
+    varies start and heading); in the plate's own frame they are all the same seam."""
+    angle = np.radians(params["direction_deg"])
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    offset = np.array([params["start"][0], params["start"][1], params["z_mm"]])
+    return R, offset
+
+
+def canonical_seam(params: dict):
+    return s_seam((0.0, 0.0, 0.0), line_mm=params["line_mm"], radius_mm=params["radius_mm"], z_mm=0.0)
+
+
+def executed_pen_trace(plan: dict, step_s: float) -> np.ndarray:
+    """The tool-centre points where the torch is on, as the controller runs the plan (user frame)."""
+    moves = plan["moves"]
+    path = motion.segments(moves[0]["to"], moves[1:])
+    samples = motion.sample(path, step_s)
+    return samples["p_mm"][samples["process"]]
+
+
+def _demonstration_stage(campaign: Campaign, frames: list, step: Callable[[str], None]) -> tuple[dict, dict]:
+    frame0 = frames[0]
+    # at least two runs per group, so each group has its own scatter
+    groups = max(1, min(REPRODUCIBILITY_GROUPS, len(frames), campaign.demonstrations // 2))
+    variants = {"arcs": PlannerSettings(tolerance_mm=campaign.tolerance_mm),
+                "chords": PlannerSettings(tolerance_mm=campaign.tolerance_mm, arcs=False)}
+    demos_canonical, found = [], []
+    runs = {name: [] for name in variants} | {"arcs_true_frame": [], "arcs_recalibrated": []}
+    run_groups, deviations, move_counts = [], {name: [] for name in variants}, {name: [] for name in variants}
+    reference = None
+    for d in range(campaign.demonstrations):
+        scenario = make_scenario("s_seam", campaign.seed * 1000 + 500 + d)
+        params = scenario.seams["seam-1"]["params"]
+        R, offset = canonical_transform(params)
+        reference = canonical_seam(params)
+        to_plate = lambda p_user: (np.asarray(p_user) - offset) @ R.T  # noqa: E731
+        _, t, tip = tracked_tip(scenario)
+        smoothed = smoothed_seams(t, tip, frame0.origin, frame0.rotation, variants["arcs"])
+        found.append(len(smoothed.paths))
+        step(f"demonstration {d + 1}/{campaign.demonstrations}")
+        if len(smoothed.paths) != 1:
+            continue  # a segmentation failure: counted, not measured
+        demos_canonical.append(to_plate(smoothed.paths[0]))
+        for name, settings in variants.items():
+            plan = plan_demonstration(t, tip, frame0.origin, frame0.rotation, settings)
+            programmed = planned_seam_paths(plan)["seam-1"]
+            deviations[name].append(fig.two_sided_deviation(programmed, smoothed.paths[0]))
+            move_counts[name].append(len(programmed.elements))
+            # the robot's user frame is the true one: the calibration's error reaches the weld
+            runs[name].append(to_plate(executed_pen_trace(plan, campaign.trace_step_s)))
+        world = scenario.world
+        true_plan = plan_demonstration(t, tip, world.user_origin_mm, world.R_mocap_from_user, variants["arcs"])
+        runs["arcs_true_frame"].append(to_plate(executed_pen_trace(true_plan, campaign.trace_step_s)))
+        group = d % groups
+        other = frames[group]
+        recalibrated = plan_demonstration(t, tip, other.origin, other.rotation, variants["arcs"])
+        runs["arcs_recalibrated"].append(to_plate(executed_pen_trace(recalibrated, campaign.trace_step_s)))
+        run_groups.append(group)
+
+    section = {"seam": "S seam (80 mm line, two 180 deg arcs of 60 mm, 80 mm line), in the plate's frame",
+               "demonstrations": campaign.demonstrations,
+               "segmentation": {"figures": {"success_rate": fig.figure(
+                   np.mean([n == 1 for n in found]), "fraction", len(found),
+                   "demonstrations segmented into exactly the one seam shown")}, "seams_found": found}}
+    if len(demos_canonical) >= 2:
+        section["precision"] = {"figures": fig.demonstration_precision(reference, demos_canonical)}
+    section["approximation"] = {name: stages.approximation_section(deviations[name], move_counts[name],
+                                                                   campaign.tolerance_mm)
+                                for name in variants if deviations[name]}
+    execution = {}
+    if runs["arcs"]:
+        execution = {name: stages.execution_section(reference, traces) for name, traces in runs.items()
+                     if name != "arcs_recalibrated"}
+        execution["arcs_recalibrated"] = stages.execution_section(reference, runs["arcs_recalibrated"], run_groups)
+    raw = {"reference": reference, "demos_canonical": demos_canonical, "runs": runs}
+    return section, {"execution": execution, **raw}
+
+
+def run_simulated_campaign(campaign: Campaign = Campaign(), progress: Progress | None = None) -> tuple[dict, dict]:
+    """(stages, raw arrays) of the whole campaign."""
+    total = 1 + campaign.calibrations + campaign.demonstrations + 1
+    done = 0
+
+    def step(label: str) -> None:
+        nonlocal done
+        done += 1
+        if progress:
+            progress(done, total, label)
+
+    if progress:
+        progress(0, total, "tip repeatability")
+    tip, tip_raw = _tip_stage(campaign)
+    step("tip repeatability")
+    calibration, frames = _calibration_stage(campaign, step)
+    demonstration, demo_raw = _demonstration_stage(campaign, frames, step)
+    execution = demo_raw.pop("execution")
+    synthetic, synthetic_raw = run_calibration_qualification(
+        campaign.synthetic_trials, seed=campaign.seed, sensitivity_trials=campaign.sensitivity_trials)
+    step("synthetic calibration test")
+    report = {"tip": tip, "calibration": calibration, "synthetic_calibration": synthetic,
+              "demonstration": demonstration, "execution": execution}
+    return report, {"tip": tip_raw, "synthetic": synthetic_raw, **demo_raw}
+
+
+def quick_campaign(seed: int = 1) -> Campaign:
+    return replace(QUICK, seed=seed)

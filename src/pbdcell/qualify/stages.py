@@ -1,0 +1,97 @@
+"""One report section per stage of the cell, from arrays (simulated or recorded alike).
+
+Each function takes the measurements of one stage and returns a JSON-able section:
+`figures` (name -> figure dict, see `figures.figure`), `samples` and what was measured.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from pbdcell.seams import SeamPath
+
+from . import figures as fig
+
+
+def tip_section(tip_mm, R_frame_from_axes=None, axes=("x", "y", "z"), *, axes_frame: str = "mocap") -> dict:
+    """Tip repeatability of a pointer left on a fixed support: s_r per axis.
+
+    `R_frame_from_axes` (columns = the reporting axes in the tip's frame) turns mocap
+    deviations into e.g. the camera's x / y / depth, the axes the published cell quotes.
+    """
+    tip = np.asarray(tip_mm, dtype=float)
+    tip = tip[np.all(np.isfinite(tip), axis=1)]
+    deviation = tip - tip.mean(axis=0)
+    if R_frame_from_axes is not None:
+        deviation = deviation @ np.asarray(R_frame_from_axes, dtype=float)
+    return {"axes": list(axes), "axes_frame": axes_frame, "samples": len(tip),
+            "figures": fig.repeatability(deviation, axes)}
+
+
+def _predicted_calibration(uncertainties: list[dict]) -> dict:
+    """The fits' own (information-matrix) sigmas, RMS over the acquisitions: the bound."""
+    cov = np.array([u["origin_covariance_mocap_mm2"] for u in uncertainties])
+    n = len(uncertainties)
+    origin = np.sqrt(np.mean(np.diagonal(cov, axis1=1, axis2=2), axis=0))
+    x_angle = np.sqrt(np.mean([u["axis_angle_sigma_deg"]["x"] ** 2 for u in uncertainties]))
+    transverse = np.sqrt(np.mean([u["transverse_at_1m_mm"]["x"] ** 2 for u in uncertainties]))
+    iso = "Cramer-Rao bound at each fit (information matrix, measured noise), RMS over acquisitions"
+    out = {f"origin_sigma_{axis}": fig.figure(s, "mm", n, iso) for axis, s in zip("xyz", origin)}
+    out["x_angle_rms"] = fig.figure(x_angle, "deg", n, iso)
+    out["transverse_at_1m_rms"] = fig.figure(transverse, "mm", n, iso)
+    return out
+
+
+def calibration_section(origins_mm, rotations, uncertainties: list[dict] | None = None, *,
+                        true_origin_mm=None, true_rotation=None) -> dict:
+    """Calibration repeatability over N acquisitions (mocap axes), against the bound and,
+    when it is known (simulation), the true frame."""
+    origins = np.asarray(origins_mm, dtype=float)
+    rotations = np.asarray(rotations, dtype=float)
+    section = {"acquisitions": len(origins), "axes_frame": "mocap",
+               "figures": fig.frame_repeatability(origins, rotations)}
+    x_axes = rotations[:, :, 0]
+    mean_x = x_axes.mean(axis=0) / np.linalg.norm(x_axes.mean(axis=0))
+    angles = np.degrees(np.arctan2(np.linalg.norm(np.cross(x_axes, mean_x), axis=1), x_axes @ mean_x))
+    section["figures"]["x_angle_rms"] = fig.figure(np.sqrt(np.sum(angles**2) / (len(angles) - 1)), "deg",
+                                                   len(angles), "RMS angle of the X axis from the mean X axis")
+    if uncertainties:
+        section["bound"] = _predicted_calibration(uncertainties)
+    if true_origin_mm is not None:
+        section["trueness"] = fig.frame_trueness(origins, rotations, true_origin_mm, true_rotation)
+    section["raw"] = {"origin_deviation_mm": (origins - origins.mean(axis=0)).tolist(), "x_angle_deg": angles.tolist()}
+    return section
+
+
+def approximation_section(deviations: list[dict], move_counts: list[int], tolerance_mm: float) -> dict:
+    """Program path vs smoothed demonstration, over every seam planned."""
+    maxima = [d["max"]["value"] for d in deviations]
+    rms = [d["rms"]["value"] for d in deviations]
+    n = len(deviations)
+    return {"seams": n, "tolerance_mm": tolerance_mm, "figures": {
+        "max": fig.figure(max(maxima), "mm", n, "largest two-sided deviation, program vs smoothed demonstration"),
+        "max_median": fig.figure(np.median(maxima), "mm", n, "median over seams of the two-sided deviation"),
+        "rms_median": fig.figure(np.median(rms), "mm", n, "median over seams of the RMS deviation"),
+        "moves_median": fig.figure(np.median(move_counts), "moves", n, "robot motions per seam, median"),
+        "moves_max": fig.figure(max(move_counts), "moves", n, "robot motions per seam, max"),
+    }}
+
+
+def execution_section(reference: SeamPath, traces: list[np.ndarray], groups: list[int] | None = None) -> dict:
+    """Form error of executed programs (pen traces) against the known seam, pooled over runs,
+    ISO 9283 AT / RT over the runs, and ISO 5725 reproducibility across `groups` (e.g. the
+    calibration each run was planned with) of each run's median displacement."""
+    distances = [reference.distance_to(trace) for trace in traces]
+    pooled = np.concatenate(distances)
+    section = {"runs": len(traces), "points": int(len(pooled)),
+               "figures": fig.error_distribution(pooled, "mm", "form error (displacement from the seam)")}
+    if len(traces) >= 2:
+        section["path"] = fig.path_accuracy_repeatability(reference, traces)
+    if groups is not None:
+        medians = np.array([np.median(d) for d in distances])
+        labels = np.asarray(groups)
+        try:
+            section["reproducibility"] = fig.reproducibility([medians[labels == g] for g in np.unique(labels)])
+        except fig.FigureError as error:
+            section["reproducibility_missing"] = str(error)
+    section["raw"] = {"run_median_mm": [float(np.median(d)) for d in distances]}
+    return section
