@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pbdcell.planning import (DemonstrationError, MoveSettings, PlannerSettings, SeamCommand, plan_demonstration,
-                              validate_plan)
+from pbdcell.planning import (DemonstrationError, MoveSettings, PlanError, PlannerSettings, SeamCommand,
+                              plan_demonstration, validate_plan)
 from pbdcell.planning.fitting import sample_primitives
 from pbdcell.planning.orientation import aws_angles_deg, matrix_from_zyz
 from pbdcell.planning.plan_geometry import programmed_seams
@@ -191,3 +191,14 @@ def test_a_sharp_corner_traced_without_slowing_down_is_not_cut():
         plan = plan_of(demo, PlannerSettings(preserve_corners=preserve))
         errors[preserve] = max(form_errors(programmed_seams(plan)["seam-1"], truth))
     assert errors[True] < 0.4 and errors[False] > 3 * errors[True]
+
+
+def test_programmed_geometry_needs_a_move_before_the_seam():
+    demo = render(DemoScript(start=(0, 0, 100)).demonstrate(straight_seam((0, 0, 0), (60, 0, 0))))
+    plan = plan_of(demo)
+    path = programmed_seams(plan)["seam-1"]
+    np.testing.assert_allclose([path.start, path.end], [[0, 0, 0], [60, 0, 0]], atol=0.1)
+    plan["moves"] = plan["moves"][2:]
+    plan["seams"][0].update(first_move=0, last_move=0)
+    with pytest.raises(PlanError, match="nothing says where it starts"):
+        programmed_seams(plan)
