@@ -47,7 +47,7 @@ class Campaign:
         return asdict(self)
 
 
-QUICK = Campaign(dwell_s=5.0, calibrations=4, demonstrations=4, synthetic_trials=30, sensitivity_trials=5)
+QUICK = Campaign(dwell_s=3.0, calibrations=3, demonstrations=4, synthetic_trials=20, sensitivity_trials=3)
 
 
 def tracked_tip(scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
