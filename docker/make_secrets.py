@@ -8,6 +8,8 @@ Writes, once (existing files are kept, so re-running never locks anybody out):
   router_credentials    the router's usrpwd dictionary, one `user:password` per line
   operators.toml        the UI's operator accounts: `operator` with a scrypt hash
   operator.password     that operator's first password, for the human to read and change
+  controller_ftp.password  the controller's FTP password; `pbd`, the simulated controller's
+                        account, until you write the real controller's into it
 The directory is private (0700); the files in it are world-readable (0644) because
 the containers run as a non-root user that cannot own host files; only the directory
 keeps other host users out. Standard library only: runs before any venv exists.
@@ -57,6 +59,8 @@ def main(argv: list[str]) -> int:
         current.write_text(dictionary)
         current.chmod(0o644)
         made.append("router_credentials")
+    if write_once(directory / "controller_ftp.password", "pbd\n"):
+        made.append("controller_ftp.password")
     operator_password = secrets.token_urlsafe(12)
     if write_once(directory / "operators.toml",
                   f'[accounts.{OPERATOR}]\npassword = "{scrypt_hash(operator_password)}"\n'):

@@ -1,0 +1,43 @@
+# One image for every pbdcell service (the command names the service), plus a `router`
+# target running `pbdcell router` for sites where the official eclipse/zenoh image cannot
+# be pulled. Online: `docker compose build` as is (python:3.11-slim, wheels from PyPI).
+# Offline: docker/build-images.sh passes BASE_IMAGE=pbdcell-base:bookworm (debootstrap)
+# and fills docker/wheelhouse/, which is then installed with --no-index.
+ARG BASE_IMAGE=python:3.11-slim
+
+FROM ${BASE_IMAGE} AS build
+ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1
+COPY docker/wheelhouse/ /build/wheels/
+COPY pyproject.toml setup.py README.md /build/src/
+COPY src/ /build/src/src/
+COPY services/ /build/src/services/
+RUN python3 -m venv /opt/pbdcell \
+ && if ls /build/wheels/*.whl >/dev/null 2>&1; then \
+        /opt/pbdcell/bin/pip install --no-index --find-links /build/wheels pbdcell; \
+    else \
+        /opt/pbdcell/bin/pip install /build/src; \
+    fi \
+ && /opt/pbdcell/bin/pip uninstall --yes pip \
+ && find /opt/pbdcell -name '__pycache__' -type d -prune -exec rm -rf {} + \
+ && /opt/pbdcell/bin/python -m compileall -q /opt/pbdcell/lib
+
+FROM ${BASE_IMAGE} AS app
+ENV PATH=/opt/pbdcell/bin:$PATH PYTHONUNBUFFERED=1 PYTHONDONTWRITEBYTECODE=1 \
+    MPLCONFIGDIR=/tmp/matplotlib
+# Service state lives in named volumes mounted under /var/lib/pbdcell (owned by the
+# service user, so a fresh volume is writable); nothing secret is in the image.
+RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/pbdcell --shell /usr/sbin/nologin pbdcell \
+ && mkdir -p /var/lib/pbdcell/calibrator /var/lib/pbdcell/planner /var/lib/pbdcell/robot-gateway \
+             /var/lib/pbdcell/ui /var/lib/pbdcell/controller \
+ && chown -R pbdcell:pbdcell /var/lib/pbdcell
+COPY --from=build /opt/pbdcell /opt/pbdcell
+USER pbdcell
+WORKDIR /var/lib/pbdcell
+ENTRYPOINT ["pbdcell"]
+CMD ["--help"]
+
+FROM app AS router
+# Same arguments as the official image's zenohd: `-c /etc/zenoh/cell-router.json5`.
+EXPOSE 7447/tcp
+ENTRYPOINT ["pbdcell", "router"]
+CMD ["-c", "/etc/zenoh/cell-router.json5"]

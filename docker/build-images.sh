@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Build pbdcell's images without any registry: the Debian base image (build-base-image.sh),
+# a wheelhouse of the project and its dependencies (pip wheel, cached), then the app image
+# and the router image from docker/Dockerfile with BASE_IMAGE pointing at the local base.
+#
+#   docker/build-images.sh
+#   env: PBD_DOCKER_CACHE (~/.cache/pbdcell-docker), PBD_IMAGE (pbdcell:latest),
+#        PBD_ROUTER_IMAGE_LOCAL (pbdcell-router:latest), PBD_BASE_IMAGE (pbdcell-base:bookworm),
+#        PYTHON (a Python 3.11 with pip, for `pip wheel`; default: the cache's tool venv)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+CACHE=${PBD_DOCKER_CACHE:-$HOME/.cache/pbdcell-docker}
+BASE=${PBD_BASE_IMAGE:-pbdcell-base:bookworm}
+APP=${PBD_IMAGE:-pbdcell:latest}
+ROUTER=${PBD_ROUTER_IMAGE_LOCAL:-pbdcell-router:latest}
+WHEELS=$CACHE/wheelhouse
+log() { echo "[images] $*" >&2; }
+seconds() { date +%s.%N; }
+
+t0=$(seconds)
+PBD_BASE_IMAGE=$BASE docker/build-base-image.sh
+t1=$(seconds)
+
+# pip wheel needs a CPython 3.11 (the wheels' tags must match the image's Python 3.11).
+if [ -z "${PYTHON:-}" ]; then
+    [ -x "$CACHE/tools/bin/python" ] || python3 -m venv "$CACHE/tools"
+    PYTHON=$CACHE/tools/bin/python
+fi
+"$PYTHON" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' \
+    || { log "$PYTHON is not Python 3.11; the images run 3.11 (set PYTHON=...)"; exit 1; }
+
+mkdir -p "$WHEELS"
+rm -f "$WHEELS"/pbdcell-*.whl  # the project's own wheel is rebuilt every time; its dependencies are cached
+# Offline first (everything already in the wheelhouse), else fetch what is missing.
+if ! "$PYTHON" -m pip wheel --quiet --no-index --find-links "$WHEELS" --wheel-dir "$WHEELS" . 2>/dev/null; then
+    log "filling the wheelhouse from the package index"
+    "$PYTHON" -m pip download --quiet --only-binary=:all: --dest "$WHEELS" "setuptools>=68" wheel
+    "$PYTHON" -m pip wheel --quiet --find-links "$WHEELS" --wheel-dir "$WHEELS" .
+fi
+t2=$(seconds)
+
+# A small build context: the files git knows (tracked or new, not ignored) that the
+# Dockerfile copies, plus the wheelhouse; never .venv, var/ or caches.
+context=$(mktemp -d)
+trap 'rm -rf "$context"' EXIT
+git ls-files -z --cached --others --exclude-standard -- pyproject.toml setup.py README.md src services docker/Dockerfile \
+    docker/wheelhouse/README.md | xargs -0 -I{} cp --parents {} "$context/"
+# Only what the project needs: the wheels pip resolved for it, not every wheel ever cached.
+cp "$WHEELS"/*.whl "$context/docker/wheelhouse/"
+for target in app router; do
+    tag=$APP; [ $target = router ] && tag=$ROUTER
+    log "docker build --target $target -t $tag (BASE_IMAGE=$BASE)"
+    docker build --quiet --build-arg BASE_IMAGE="$BASE" --target "$target" -t "$tag" -f "$context/docker/Dockerfile" "$context" >/dev/null
+done
+t3=$(seconds)
+size() { docker image inspect -f '{{.Size}}' "$1" | awk '{printf "%.0f MB", $1 / 1e6}'; }
+took() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.1f s", b - a }'; }
+log "base image $BASE $(size "$BASE") in $(took "$t0" "$t1"); wheelhouse in $(took "$t1" "$t2");" \
+    "$APP $(size "$APP"), $ROUTER $(size "$ROUTER") in $(took "$t2" "$t3")"
