@@ -36,6 +36,12 @@ def _stage_sizes(trials: int, sensitivity_trials: int) -> list[int]:
     return [trials] * len(NOISE_READINGS) + [sensitivity_trials] * (1 + len(sensitivity_configs(SyntheticTest())))
 
 
+def total_trials(trials: int, sensitivity_trials: int | None = None) -> int:
+    """How many trials `run_calibration_qualification` runs (its progress total)."""
+    sensitivity_trials = min(trials, 300) if sensitivity_trials is None else sensitivity_trials
+    return sum(_stage_sizes(trials, sensitivity_trials))
+
+
 def run_calibration_qualification(
     trials: int = 1000,
     *,

@@ -24,7 +24,7 @@ from pbdcell.tracking import track
 
 from . import figures as fig
 from . import stages
-from .calibration_report import run_calibration_qualification
+from .calibration_report import run_calibration_qualification, total_trials
 
 Progress = Callable[[int, int, str], None]  # (done, total, what is running)
 
@@ -188,8 +188,10 @@ def _demonstration_stage(campaign: Campaign, frames: list, step: Callable[[str],
 
 
 def run_simulated_campaign(campaign: Campaign = Campaign(), progress: Progress | None = None) -> tuple[dict, dict]:
-    """(stages, raw arrays) of the whole campaign."""
-    total = 1 + campaign.calibrations + campaign.demonstrations + 1
+    """(stages, raw arrays) of the whole campaign; progress counts scenarios and synthetic trials."""
+    synthetic_total = total_trials(campaign.synthetic_trials, campaign.sensitivity_trials)
+    scenarios = 1 + campaign.calibrations + campaign.demonstrations
+    total = scenarios + synthetic_total
     done = 0
 
     def step(label: str) -> None:
@@ -197,6 +199,10 @@ def run_simulated_campaign(campaign: Campaign = Campaign(), progress: Progress |
         done += 1
         if progress:
             progress(done, total, label)
+
+    def synthetic_step(trials_done: int, _total: int, label: str) -> None:
+        if progress:
+            progress(scenarios + trials_done, total, label)
 
     if progress:
         progress(0, total, "tip repeatability")
@@ -206,8 +212,8 @@ def run_simulated_campaign(campaign: Campaign = Campaign(), progress: Progress |
     demonstration, demo_raw = _demonstration_stage(campaign, frames, step)
     execution = demo_raw.pop("execution")
     synthetic, synthetic_raw = run_calibration_qualification(
-        campaign.synthetic_trials, seed=campaign.seed, sensitivity_trials=campaign.sensitivity_trials)
-    step("synthetic calibration test")
+        campaign.synthetic_trials, seed=campaign.seed, sensitivity_trials=campaign.sensitivity_trials,
+        progress=synthetic_step)
     report = {"tip": tip, "calibration": calibration, "synthetic_calibration": synthetic,
               "demonstration": demonstration, "execution": execution}
     return report, {"tip": tip_raw, "synthetic": synthetic_raw, **demo_raw}

@@ -1,0 +1,109 @@
+"""`pbdcell qualify --simulated --quick`: the whole campaign, small, and what its report says."""
+import json
+
+import numpy as np
+import pytest
+
+from pbdcell.qualify.campaign import canonical_seam, canonical_transform
+from pbdcell.qualify.cli import main as qualify_main
+from pbdcell.seams import s_seam
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("simulated")
+    assert qualify_main(["--simulated", "--quick", "--no-progress", "--out", str(out)]) == 0
+    return out, json.loads((out / "report.json").read_text())
+
+
+def _figures(node, path=""):
+    """Every figure dict anywhere in the report, with where it is."""
+    if isinstance(node, dict):
+        if {"value", "unit", "samples", "iso"} <= node.keys():
+            yield path, node
+        for key, value in node.items():
+            yield from _figures(value, f"{path}/{key}")
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            yield from _figures(value, f"{path}/{i}")
+
+
+def test_every_figure_states_its_samples_unit_and_name(simulated):
+    _, report = simulated
+    found = list(_figures(report["stages"]))
+    assert len(found) > 80
+    for path, figure in found:
+        assert figure["samples"] >= 1, path
+        assert figure["unit"] and figure["iso"], path
+
+
+def test_tip_stage_reproduces_the_published_sigmas(simulated):
+    _, report = simulated
+    tip = report["stages"]["tip"]["figures"]
+    # 3 s at 120 Hz: about 350 frames, so the sigmas hold to ~10 %
+    for axis, published in zip(("x", "y", "depth"), (0.014, 0.015, 0.15)):
+        assert tip[f"sigma_{axis}"]["value"] == pytest.approx(published, rel=0.15)
+        assert tip[f"sigma_{axis}"]["samples"] > 300
+
+
+def test_calibration_stage_against_truth_and_bound(simulated):
+    _, report = simulated
+    for method in ("optimal", "paper"):
+        section = report["stages"]["calibration"][method]
+        assert section["acquisitions"] == 3
+        # mocap noise alone: the simulated frames sit within a few hundredths of a mm of the truth
+        assert section["trueness"]["origin_displacement"]["max"]["value"] < 0.05
+        assert section["bound"]["origin_sigma_x"]["value"] < 0.05
+
+
+def test_execution_and_arcs_against_chords(simulated):
+    _, report = simulated
+    stages = report["stages"]
+    assert stages["demonstration"]["segmentation"]["figures"]["success_rate"]["value"] == 1.0
+    arcs, chords = stages["execution"]["arcs"], stages["execution"]["chords"]
+    assert arcs["runs"] == 4 and arcs["path"]["AT"]["runs"] == 4
+    # the planner's tolerance (0.2 mm) bounds the program against the smoothed demonstration
+    assert stages["demonstration"]["approximation"]["arcs"]["figures"]["max"]["value"] <= 0.2 + 1e-9
+    assert arcs["figures"]["max"]["value"] < 0.3
+    moves = stages["demonstration"]["approximation"]
+    assert moves["arcs"]["figures"]["moves_max"]["value"] < moves["chords"]["figures"]["moves_median"]["value"]
+    assert arcs["figures"]["median"]["value"] < chords["figures"]["median"]["value"]
+    assert "reproducibility" in stages["execution"]["arcs_recalibrated"]
+
+
+def test_budget_and_side_by_side(simulated):
+    _, report = simulated
+    rows = {row["stage"]: row for row in report["budget"]}
+    assert rows["CMM of the pointer"]["status"] == "unknown"
+    assert rows["robot repeatability"]["measured_mm"] is None
+    tip_row = next(r for r in report["budget"] if r["stage"].startswith("tip"))
+    assert tip_row["measured_mm"] == pytest.approx(report["stages"]["tip"]["figures"]["sigma_depth"]["value"])
+    experiments = [row["experiment"] for row in report["side_by_side"]]
+    assert any("synthetic frame fit" in e for e in experiments)
+    assert any("lines only" in e for e in experiments)
+    assert all(row["pbdcell"] for row in report["side_by_side"])
+
+
+def test_html_is_self_contained_with_plots(simulated):
+    out, report = simulated
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == len(report["plots"]) >= 5
+    assert "<script" not in html and "http" not in html
+    for name in report["plots"].values():
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "Error budget" in html and "side by side" in html
+
+
+def test_canonical_transform_maps_a_laid_seam_onto_the_canonical_one():
+    params = {"start": [110.3, -345.0, -67.0], "line_mm": 80.0, "radius_mm": 60.0, "direction_deg": -3.5,
+              "z_mm": -67.0}
+    R, offset = canonical_transform(params)
+    laid = s_seam(**params).sample(1.0)
+    assert np.max(canonical_seam(params).distance_to((laid - offset) @ R.T)) < 1e-9
+
+
+def test_unknown_subject_and_help(capsys):
+    assert qualify_main(["nonsense"]) == 2
+    assert "unknown subject" in capsys.readouterr().err
+    assert qualify_main(["--help"]) == 0
+    assert "--simulated" in capsys.readouterr().out
