@@ -126,10 +126,10 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
             reply = await asyncio.to_thread(link.command, action.service, action.command, args, who,
                                             settings.command_timeout_s)
         except PbdError as exc:
-            log.warning("command unanswered", service=action.service, command=action.command, operator=who)
+            log.warning("command unanswered", to=action.service, command=action.command, operator=who)
             raise HTTPException(503, str(exc)) from None
         if who is not None or not reply["ok"]:
-            log.info("command", service=action.service, command=action.command, operator=who, args=args,
+            log.info("command", to=action.service, command=action.command, operator=who, args=args,
                      ok=reply["ok"], error=reply["error"])
         if not reply["ok"]:
             raise HTTPException(409, f"{action.service} {action.command}: {reply['error']}")

@@ -86,7 +86,7 @@ def test_commands_reach_the_services_with_the_operator(ui, processes):
     assert client.post("/api/cmd/calibrator/start_edge", json={"edge": "x"}).json()["result"]["buffer"]
     assert client.post("/api/cmd/calibrator/stop_edge", json={}).status_code == 200
     logged = [json.loads(line) for line in processes.log("ui").splitlines() if line.startswith("{")]
-    commands = [(e["service"], e["command"], e["operator"]) for e in logged if e["msg"] == "command"]
+    commands = [(e["to"], e["command"], e["operator"]) for e in logged if e["msg"] == "command"]
     assert ("planner", "start_demo", OPERATOR) in commands and ("calibrator", "start_edge", OPERATOR) in commands
     assert '"operator": "alice"' in processes.log("planner")
 

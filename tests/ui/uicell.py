@@ -42,3 +42,48 @@ def gateway_available() -> bool:
     except ImportError:
         return False
     return True
+
+
+class SimTruth:
+    """The simulator's phase changes and scenario truths, for a test that plays the operator."""
+
+    def __init__(self, session, cell_id: str = "test") -> None:
+        import queue
+
+        from pbdcell.bus.contract import SIM_SCENARIO, SIM_TRUTH, TOPICS
+
+        self._events: queue.Queue = queue.Queue()
+        self._empty = queue.Empty
+        self.scenarios: dict[str, dict] = {}
+        on_truth = lambda s: self._events.put(  # noqa: E731
+            tuple(SIM_TRUTH.decode(s.payload.to_bytes())[k] for k in ("scenario", "phase")))
+        on_scenario = lambda s: self._on_scenario(SIM_SCENARIO.decode(s.payload.to_bytes()))  # noqa: E731
+        self._subs = [session.declare_subscriber(TOPICS["sim_truth"].key_for(cell_id), on_truth),
+                      session.declare_subscriber(TOPICS["sim_scenario"].key_for(cell_id), on_scenario)]
+        self._last = None
+
+    def _on_scenario(self, message: dict) -> None:
+        self.scenarios[message["scenario"]] = message["truth"]
+
+    def transitions(self, timeout_s: float):
+        """Yield (scenario, phase) whenever either changes; resumable across loops.
+
+        Each step looks only at the newest frame's truth: clicking in a browser takes longer than a
+        frame, and acting on a backlog would press the buttons late.
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                event = self._events.get(timeout=0.5)
+                while not self._events.empty():
+                    event = self._events.get_nowait()
+            except self._empty:
+                continue
+            if event != self._last:
+                self._last = event
+                yield event
+        raise TimeoutError("the simulated operator did not get there in time")
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()

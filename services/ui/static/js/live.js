@@ -43,27 +43,12 @@ export class LiveStore {
       this.trail.push({ t: now, p: message.tip_mm });
       while (this.trail.length && this.trail[0].t < now - TRAIL_SECONDS) this.trail.shift();
     } else if (topic === "robot_tcp") {
-      const p = firstVector(message, ["tcp_mm", "position_mm", "p_user_mm", "tip_mm", "xyz_mm"]);
-      if (p) this.tcpPath.push(p);
+      this.tcpPath.push(message.position_mm);
       if (this.tcpPath.length > 20000) this.tcpPath.splice(0, this.tcpPath.length - 20000);
+    } else if (topic === "pen_trace") {
+      this.tcpPath = []; // the run is over: its whole path comes with the trace
     }
   }
 
   emit(what) { for (const listener of this.listeners) listener(what); }
-}
-
-// The first of `names` that holds an [x, y, z] (or its first three numbers), else any such field.
-export function firstVector(message, names) {
-  const isVector = (v) => Array.isArray(v) && v.length >= 3 && v.slice(0, 3).every((x) => typeof x === "number");
-  for (const name of names) if (isVector(message[name])) return message[name].slice(0, 3);
-  for (const value of Object.values(message)) if (isVector(value)) return value.slice(0, 3);
-  return null;
-}
-
-// The first of `names` that holds a list of points, else any field that does.
-export function firstPointList(message, names) {
-  const isPoints = (v) => Array.isArray(v) && v.length > 0 && Array.isArray(v[0]) && v[0].length >= 3;
-  for (const name of names) if (isPoints(message[name])) return message[name];
-  for (const value of Object.values(message)) if (isPoints(value)) return value;
-  return null;
 }

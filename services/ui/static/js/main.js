@@ -2,7 +2,7 @@
 
 import { ApiError, get, post } from "./api.js";
 import { movePolylines, thin, toUser, userFrame } from "./geometry.js";
-import { LiveStore, firstPointList } from "./live.js";
+import { LiveStore } from "./live.js";
 import { createViews } from "./views.js";
 import * as calibrate from "./pages/calibrate.js";
 import * as teach from "./pages/teach.js";
@@ -141,17 +141,26 @@ function scene() {
   // Plans, the tool path and the pen trace are in the user frame: shown only when the display is too.
   if (display.frame) {
     if (shown.plan) out.moves = movePolylines(shown.plan.moves);
-    out.tcp = store.tcpPath;
-    out.pen = penRuns(store.latest.pen_trace);
+    // The live tool path while a run goes on, else the finished run's (decimated) path.
+    const pen = store.latest.pen_trace;
+    out.tcp = store.tcpPath.length || !pen ? store.tcpPath : pen.path_mm || [];
+    out.pen = penRuns(pen);
   }
   return out;
 }
 
+// The pen trace as polylines: a new one wherever the torch went off (a jump far beyond the sampling step).
 export function penRuns(message) {
-  if (!message) return [];
-  const points = firstPointList(message, ["points_mm", "trace_mm", "p_mm", "runs"]);
-  if (!points) return [];
-  return Array.isArray(points[0][0]) ? points : [points];
+  const points = (message && message.points_mm) || [];
+  const runs = [];
+  let current = [];
+  for (const p of points) {
+    const last = current[current.length - 1];
+    if (last && Math.hypot(p[0] - last[0], p[1] - last[1], p[2] - last[2]) > 20) { runs.push(current); current = []; }
+    current.push(p);
+  }
+  if (current.length) runs.push(current);
+  return runs;
 }
 ctx.penRuns = penRuns;
 

@@ -54,16 +54,9 @@ export function onLive(ctx, what) {
   if (what === "pen_trace" || what === "snapshot") showTrace(ctx);
 }
 
-// Progress from whichever counters the gateway's state carries.
+// Progress from the gateway's state (pbdcell.robot.state: executed of count moves).
 export function progressOf(state) {
-  const pairs = [["moves_done", "moves_total"], ["move_index", "moves"], ["executed", "total"], ["last_executed", "moves"]];
-  for (const [done, total] of pairs) {
-    if (typeof state[done] === "number" && typeof state[total] === "number" && state[total] > 0) {
-      return { done: state[done], total: state[total] };
-    }
-  }
-  if (typeof state.progress === "number") return { done: state.progress, total: 1 };
-  return null;
+  return typeof state.executed === "number" && state.count > 0 ? { done: state.executed, total: state.count } : null;
 }
 
 function showState(state) {
@@ -74,10 +67,10 @@ function showState(state) {
   if (progress) {
     const share = Math.max(0, Math.min(1, progress.done / progress.total));
     document.getElementById("run-progress-bar").style.width = `${(100 * share).toFixed(1)}%`;
-    document.getElementById("run-progress-text").textContent = progress.total === 1
-      ? `${fmt(100 * share, 0)} %` : `move ${progress.done} of ${progress.total}`;
-  } else if (state.state) {
-    document.getElementById("run-progress-text").textContent = String(state.state);
+    document.getElementById("run-progress-text").textContent =
+      `${state.state}: move ${progress.done} of ${progress.total}${state.reason ? ` (${state.reason})` : ""}`;
+  } else {
+    document.getElementById("run-progress-text").textContent = `${state.state}${state.reason ? ` (${state.reason})` : ""}`;
   }
 }
 

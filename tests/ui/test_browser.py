@@ -1,0 +1,186 @@
+"""End to end in Debian's headless chromium: log in, calibrate, record, plan and run, by the page alone.
+
+The test plays the operator: it watches the simulator's ground truth (as tests/cell/test_teach_cycle.py
+does) and clicks the page's buttons when the virtual operator starts and ends each stroke. Every step
+leaves a screenshot in artifacts/ui/. The tests of this module run in order on one cell and one page.
+"""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+
+from pbdcell.bus.config import BusConfig
+from pbdcell.bus.service import request
+from tests.cell.test_mocap_pipeline import udp_port_pair
+from tests.conftest import REPO, free_port
+from tests.ui.uicell import OPERATOR, PASSWORD, SimTruth, gateway_available, start_ui, wait_for_health
+
+CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
+SHOTS = REPO / "artifacts" / "ui"
+playwright_api = pytest.importorskip("playwright.sync_api", reason="playwright (Python package) is not installed")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium binary (apt-get install chromium; .ci/run does)")
+
+
+@pytest.fixture(scope="module")
+def cell(ui_cell):
+    processes, directory = ui_cell.processes, ui_cell.directory
+    port = udp_port_pair()
+    natnet = ["--command-port", str(port), "--data-port", str(port + 1)]
+    processes.start("calibrator", "calibrator", "--db-path", str(directory / "calibrator.sqlite"))
+    processes.start("planner", "planner", "--db-path", str(directory / "planner.sqlite"))
+    processes.start("tracker", "tracker")
+    processes.start("capture", "capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
+                    "--interface", "127.0.0.1", *natnet)
+    services = ["calibrator", "planner", "tracker", "capture", "ui"]
+    if gateway_available():
+        tcp_port, ftp_port = free_port(), free_port()
+        processes.start("sim-robot", "sim-robot", "--tcp-port", str(tcp_port), "--ftp-port", str(ftp_port),
+                        "--time-scale", "0.2")
+        processes.start("robot-gateway", "robot-gateway", "--transport", "socket", "--tcp-port", str(tcp_port),
+                        "--ftp-port", str(ftp_port), "--db-path", str(directory / "gateway.sqlite"))
+        services.append("robot-gateway")
+    base = start_ui(processes, directory)
+    wait_for_health(base, tuple(services))
+    session = zenoh.open(BusConfig(cell_id="test", connect=(ui_cell.endpoint,)).zenoh_config_object())
+    truth = SimTruth(session)
+    state = {"base": base, "session": session, "truth": truth, "natnet": natnet, "processes": processes}
+    yield state
+    truth.close()
+    session.close()
+
+
+@pytest.fixture(scope="module")
+def page(cell):
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    with playwright_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1400, "height": 950})
+        errors: list[str] = []
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        page.errors = errors
+        page.goto(cell["base"] + "/")
+        yield page
+        browser.close()
+    assert not errors, errors  # no uncaught script error anywhere in the cycle
+
+
+def shot(page, name: str) -> None:
+    page.screenshot(path=str(SHOTS / f"{name}.png"), full_page=True)
+
+
+def tab(page, name: str) -> None:
+    page.click(f"#tabs button[data-page={name}]")
+
+
+def bus_command(cell, service, name, args=None):
+    reply = request(cell["session"], "test", service, name, args)
+    assert reply["ok"], reply["error"]
+    return reply["result"]
+
+
+def test_watch_without_login_then_log_in(page):
+    page.wait_for_selector("#health span.up[data-service=tracker]")
+    page.wait_for_function("document.querySelector('#live-table').textContent.includes('NatNet')")
+    assert page.is_disabled("#demo-start")  # watching only
+    shot(page, "01-watch-live")
+    page.fill("#login-operator", OPERATOR)
+    page.fill("#login-password", "not the password")
+    page.click("#login-form button[type=submit]")
+    page.wait_for_selector("#message.error")
+    assert "wrong operator name or password" in page.text_content("#message")
+    page.fill("#login-password", PASSWORD)
+    page.click("#login-form button[type=submit]")
+    page.wait_for_selector("#logged-in:not([hidden])")
+    assert page.text_content("#operator-name") == OPERATOR
+    assert page.is_enabled("#demo-start")
+
+
+def test_calibrate_with_the_guided_edges(page, cell):
+    tab(page, "calibrate")
+    cell["processes"].start("sim", "sim", "--scenario", "demo", "--speed", "1", "--unicast", "--publish-truth",
+                            "--bind", "127.0.0.1", *cell["natnet"])
+    edges_done, collecting = 0, False
+    for scenario, phase in cell["truth"].transitions(timeout_s=120):
+        if scenario == "calibration" and phase in ("x_line", "y_line"):
+            page.click(f"[data-edge-start={phase[0]}]")
+            collecting = True
+            page.wait_for_function(f"document.querySelector('#acq-{phase[0]}').textContent.includes('collecting')")
+        elif scenario == "calibration" and phase in ("rest", "air") and collecting:
+            if edges_done == 1:
+                shot(page, "02-calibrate-acquiring-second-edge")
+            page.click("[data-edge-stop]")
+            edges_done, collecting = edges_done + 1, False
+        elif scenario == "s_seam":
+            break
+    assert edges_done == 2
+    page.click("#cal-compute")
+    page.wait_for_function("document.querySelector('#message').textContent.startsWith('compute calibration')")
+    # The seam is coming: the operator starts recording at once and looks at the result afterwards.
+    tab(page, "teach")
+    page.wait_for_timeout(300)  # the planner hears about the new frame
+    page.click("#demo-start")
+    tab(page, "calibrate")
+    page.wait_for_selector("#cal-result-table")
+    assert "predicted error 1 m away" in page.text_content("#cal-result")
+    page.wait_for_selector("#cal-history tr.current")
+    shot(page, "03-calibrated")
+    current = next(c for c in bus_command(cell, "calibrator", "history") if c["current"])
+    assert current["operator"] == OPERATOR
+    frame = bus_command(cell, "calibrator", "get", {"id": current["id"]})["frame"]
+    world = cell["truth"].scenarios["calibration"]["world"]["user_frame"]
+    assert np.linalg.norm(np.array(frame["origin"]) - world["origin_mm"]) < 0.5
+
+
+def test_record_a_demonstration_and_plan_it(page, cell):
+    """Recording started at the end of the calibration test, when the seam scenario began."""
+    tab(page, "teach")
+    page.wait_for_function("document.querySelector('#recording').textContent.startsWith('Recording')")
+    for scenario, phase in cell["truth"].transitions(timeout_s=120):
+        if scenario != "s_seam":
+            break
+    page.click("#demo-stop")
+    page.wait_for_selector("#demo-list button[data-demo]")
+    cell["processes"].stop(next(p for name, p, _ in cell["processes"].children if name == "sim"))
+    shot(page, "04-demonstration-recorded")
+    page.fill("#plan-form input[name=tolerance_mm]", "0.2")
+    page.fill("#plan-form input[name=weld_speed_mm_s]", "15")
+    page.click("#plan-submit")
+    page.wait_for_selector("#plan-summary")
+    assert "1 seam(s)" in page.text_content("#plan-summary")
+    page.click("#plan-pdl2-box summary")
+    page.wait_for_function("document.querySelector('#plan-pdl2').textContent.includes('PROGRAM')")
+    page.click("#plan-json-box summary")
+    shot(page, "05-planned")
+    plan = bus_command(cell, "planner", "get_plan", {"id": page.text_content("#plan-summary b")})["plan"]
+    assert {m["speed"] for m in plan["moves"] if m["process"]} == {15.0}
+    assert page.locator("#view-top polyline[stroke='var(--weld)']").count() >= 1
+
+
+@pytest.mark.skipif(not gateway_available(), reason="pbdcell_robot_gateway.main does not exist yet")
+def test_run_the_plan_on_the_simulated_controller(page, cell):
+    tab(page, "run")
+    page.wait_for_selector("#run-plan option", state="attached")
+    page.click("#run-check")
+    page.wait_for_selector("#run-refusals p")
+    page.click("#run-load")
+    page.wait_for_function("document.querySelector('#robot-state').textContent.includes('loaded')")
+    page.click("#run-clear")
+    page.wait_for_function("document.querySelector('#robot-state').textContent.includes('cell_cleartrue')")
+    page.click("#run-arm")
+    page.wait_for_function("document.querySelector('#robot-state').textContent.includes('armedtrue')")
+    page.click("#run-start")
+    page.wait_for_function("document.querySelector('#run-progress-text').textContent.startsWith('done')",
+                           timeout=60_000)
+    state = bus_command(cell, "robot-gateway", "status")
+    assert state["state"] == "done" and state["executed"] == state["count"]
+    shot(page, "06-run-done")
+    if not page.is_visible("#health span.up[data-service=sim-robot]"):
+        pytest.skip("the run finished, but sim-robot publishes no pen_trace yet (its bus bridge is not written)")
+    page.wait_for_selector("#run-trace[data-points]")
+    assert "median" in page.text_content("#run-trace")
+    assert page.locator("#view-top polyline[stroke='var(--pen)']").count() >= 1
+    shot(page, "07-pen-trace")
