@@ -92,9 +92,12 @@ def error_budget(stages: dict, *, simulated: bool) -> list[dict]:
     # near the origin: the 1 m extrapolation is a different place on the work, not a further error
     near_origin = [rows[i]["measured_mm"] for i in (2, 3, 5, 6)]
     known = [v for v in near_origin if v is not None]
-    rows.append({"stage": "end to end: RSS of the measured rows near the origin (excl. 1 m extrapolation)",
+    rows.append({"stage": "end to end near the origin: RSS of the measured rows above (tip, frame, demonstration, "
+                          "approximation)",
                  "published_mm": None, "measured_mm": fig.rss(known) if known else None, "samples": None,
-                 "status": "computed", "how": "root sum of squares; unknown rows left out"})
+                 "status": "computed",
+                 "how": "root sum of squares, unknown rows left out; an upper bound: the planner smooths the "
+                        "per-frame tip noise, and the approximation row is a maximum, not a sigma"})
     rows.append({"stage": "end to end: form error of executed programs, median / max", "published_mm": "0.4 / 2.6",
                  "measured_mm": _value(execution, "figures", "median"),
                  "measured_max_mm": _value(execution, "figures", "max"),

@@ -88,7 +88,9 @@ def _budget_table(rows: list[dict]) -> str:
         measured = _number(row["measured_mm"])
         if row.get("measured_max_mm") is not None:
             measured += " / " + _number(row["measured_max_mm"])
-        out.append([_cell(_text(row["stage"])), _cell(_number(row["published_mm"]), True), _cell(measured, True),
+        published = row["published_mm"]
+        published = _number(published) if published is None or isinstance(published, str) else f"{published:g}"
+        out.append([_cell(_text(row["stage"])), _cell(published, True), _cell(measured, True),
                     _cell("" if row["samples"] is None else _text(row["samples"]), True),
                     _cell(_text(row["status"])), _cell(_text(row["how"]))])
     return _table(["stage", "published (mm)", "this cell (mm)", "samples", "status", "how"], out)
