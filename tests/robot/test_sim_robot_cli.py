@@ -16,7 +16,7 @@ def test_sim_robot_process(tmp_path):
     trace_path = tmp_path / "trace.json"
     process = subprocess.Popen(
         [sys.executable, "-m", "pbdcell", "sim-robot", "--ftp-port", "0", "--tcp-port", "0", "--root",
-         str(tmp_path / "ud"), "--trace-out", str(trace_path), "--time-scale", "0"],
+         str(tmp_path / "ud"), "--trace-out", str(trace_path), "--time-scale", "0", "--no-bus"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
         banner = process.stdout.readline()

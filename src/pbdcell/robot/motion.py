@@ -6,8 +6,8 @@ controller's acceleration ramps are not modelled). A blend (`blend` mm > 0) roun
 corner to the next move with a quadratic Bezier from `blend` before the corner to
 `blend` after it, like a Cartesian fly (FLY_CART). A blend is not applied where the
 process flag changes (the torch switches at an exact stop), nor at tangent joins,
-where there is no corner to round. Joint moves are drawn as straight lines here: a
-real joint move curves, so plans never weld on one (see `safety`).
+where there is no corner to round. Joint moves are straight lines by default; the
+simulator passes their real curve (`joint_motion.JointPath`) instead.
 All in mm, mm/s, s, in whatever frame the points are given (the user frame here).
 """
 from __future__ import annotations
@@ -95,9 +95,13 @@ def _start_tangent(element) -> np.ndarray:
     return element.tangents_at(np.array([0.0]))[0]
 
 
-def segments(start_mm, moves: list[dict]) -> list[Segment]:
-    """The executed path: plan elements, trimmed and joined by blends where they apply."""
-    elements = move_elements(start_mm, moves)
+def segments(start_mm, moves: list[dict], elements: list | None = None) -> list[Segment]:
+    """The executed path: plan elements, trimmed and joined by blends where they apply.
+
+    `elements` (one per move) replaces the default geometry of `move_elements`, e.g. with
+    `joint_motion.JointPath` for joint moves.
+    """
+    elements = move_elements(start_mm, moves) if elements is None else list(elements)
     for index, move in enumerate(moves):
         if not float(move["speed"]) > 0:
             raise MotionError(f"move {index}: speed must be positive, got {move['speed']!r} mm/s")
