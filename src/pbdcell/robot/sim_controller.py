@@ -5,10 +5,11 @@ plan file renamed to `*.pbd` in its root (the `UD:` equivalent) is checked as a 
 and then executed, every controller record (READY, ACK, PROGRESS, then DONE, ERROR or
 HALTED) appended to `<name>.sts`, and the plan file deleted at the end; in socket
 mode it speaks `stream_protocol` as the receiver. Every move is checked against the
-NS-16 model before it runs; joint moves follow the joint-space curve (`joint_motion`). Executed moves form the tool-centre path and the pen trace
-(where the torch was on), available through `trace()` and written by `write_trace`.
+NS-16 model before it runs; joint moves follow the joint-space curve (`joint_motion`).
+Executed moves form the tool-centre path and the pen trace (where the torch was on),
+available through `trace()` and written by `write_trace`.
 
-Retentive state (plan tag, last executed move, position) lives in
+Retentive state (plan tag, last executed move, position, joints) lives in
 `<root>/.controller-state.json`, like saved PDL2 variables, so a restarted controller
 resumes the plan it was running.
 
