@@ -35,7 +35,8 @@ class CaptureSettings:
     unicast: bool = False
     interface: str = "0.0.0.0"  # local address: multicast membership and command socket
     natnet_version: str = ""  # force a version ("2.9") for servers that never send SERVERINFO
-    replay_file: str = ""  # a pcap/pcapng of Motive traffic
+    replay_file: str = ""  # a pcap/pcapng of Motive traffic (or a recording of ours)
+    record_file: str = ""  # natnet source: also write every datagram received to this pcap
     replay_speed: float = 1.0  # 0 = as fast as possible
     replay_loop: bool = False
     sim_scenario: str = "demo"
@@ -47,6 +48,28 @@ class CaptureSettings:
             raise ValueError(f"source must be natnet, replay or sim, not {self.source!r}")
         if self.source == "replay" and not self.replay_file:
             raise ValueError("source replay needs replay_file")
+
+
+class Recorder:
+    """Every datagram from Motive appended to a pcap file, so a session can be replayed later."""
+
+    def __init__(self, path: str) -> None:
+        from pbdcell.natnet import pcap
+
+        self._pcap = pcap
+        self._file = open(path, "wb")
+        self._file.write(pcap.pcap_header())
+        self._count = 0
+
+    def add(self, data: bytes, sender: tuple[str, int], local: tuple[str, int]) -> None:
+        self._file.write(self._pcap.pcap_record((time.time(), sender, local, data), self._count))
+        self._count += 1
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
 
 
 class Publishing:
@@ -133,17 +156,25 @@ def run_natnet(svc: Service, settings: CaptureSettings, client: proto.NatNetClie
         if server is None:
             return
     svc.log.info("connecting", server=f"{server[0]}:{server[1]}", unicast=settings.unicast)
+    recorder = Recorder(settings.record_file) if settings.record_file else None
+    if recorder:
+        svc.every(1.0, recorder.flush)
     try:
         while not svc.stop.is_set():
             for datagram in client.poll(time.monotonic()):
                 command.sendto(datagram, server)
             ready, _, _ = select.select(listening, [], [], 0.1)
             for sock in ready:
-                for data in sockets.drain(sock):
+                local = sock.getsockname()
+                for data, sender in sockets.drain(sock):
+                    if recorder:
+                        recorder.add(data, sender, local)
                     out.handle(client.receive(data), time.time_ns())
     finally:
         for sock in listening:
             sock.close()
+        if recorder:
+            recorder.close()
 
 
 def run_replay(svc: Service, settings: CaptureSettings, client: proto.NatNetClient, out: Publishing) -> None:
@@ -201,6 +232,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--interface", help="local address for multicast membership")
     parser.add_argument("--natnet-version", help="force the decoding version, e.g. 2.9")
     parser.add_argument("--replay-file")
+    parser.add_argument("--record-file", help="natnet source: write the received datagrams to this pcap")
     parser.add_argument("--replay-speed", type=float)
     parser.add_argument("--replay-loop", action="store_true", default=None)
     parser.add_argument("--sim-scenario")

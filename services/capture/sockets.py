@@ -29,12 +29,12 @@ def multicast_socket(group: str, port: int, interface: str = "0.0.0.0") -> socke
     return sock
 
 
-def drain(sock: socket.socket) -> list[bytes]:
-    """Every datagram waiting on a non-blocking socket."""
+def drain(sock: socket.socket) -> list[tuple[bytes, tuple[str, int]]]:
+    """Every datagram waiting on a non-blocking socket, with its sender."""
     out = []
     while True:
         try:
-            out.append(sock.recv(MAX_DATAGRAM))
+            out.append(sock.recvfrom(MAX_DATAGRAM))
         except BlockingIOError:
             return out
         except ConnectionRefusedError:  # ICMP port unreachable from a server not yet up

@@ -128,3 +128,28 @@ def test_watch_prints_live_messages(processes, cell_env):
     lines = [json.loads(line) for line in out.stdout.splitlines()]
     assert len(lines) == 3 and all(line["key"] == "pbd/test/tracker/tip" for line in lines)
     assert len(lines[0]["value"]["tip_mm"]) == 3
+
+
+def test_a_recorded_session_replays_the_same_frames(processes, bus_session, tmp_path):
+    recording = tmp_path / "session.pcap"
+    probe = Collector(bus_session, "test", "mocap_frames")
+    try:
+        port = udp_port_pair()
+        ports = ["--command-port", str(port), "--data-port", str(port + 1)]
+        live = processes.start("capture", "capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
+                               "--interface", "127.0.0.1", "--record-file", str(recording), *ports)
+        sim = processes.start("sim", "sim", "--scenario", "straight_seam", "--unicast", "--frames", "2400",
+                              "--speed", "4", *ports)
+        sim.wait(60)
+        time.sleep(0.5)
+        processes.stop(live)
+        recorded = probe.get("mocap_frames")
+        probe.messages["mocap_frames"].clear()
+        processes.start("replay", "capture", "--source", "replay", "--replay-file", str(recording),
+                        "--replay-speed", "0", *ports)
+        replayed = probe.wait_for("mocap_frames", len(recorded))
+    finally:
+        probe.close()
+    assert len(recorded) > 200
+    key = lambda m: (m["frame"], m["mocap_timestamp_s"], m["markers_mm"])
+    assert [key(m) for m in replayed[:len(recorded)]] == [key(m) for m in recorded]

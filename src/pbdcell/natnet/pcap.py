@@ -216,19 +216,26 @@ def _checksum(header: bytes) -> int:
     return ~total & 0xFFFF
 
 
+def pcap_header() -> bytes:
+    """The global header of a classic pcap (raw IPv4 link type, microsecond stamps)."""
+    return struct.pack("<IHHiIII", PCAP_MAGIC_US, 2, 4, 0, 0, 0xFFFF, LINK_RAW)
+
+
+def pcap_record(item: Datagram | tuple, ident: int = 0) -> bytes:
+    """One UDP datagram as a pcap record (IPv4 + UDP headers), to append after `pcap_header()`."""
+    timestamp, (src_ip, src_port), (dst_ip, dst_port), payload = item
+    if len(payload) > MAX_UDP_PAYLOAD:
+        raise PcapError(f"UDP payload of {len(payload)} bytes exceeds {MAX_UDP_PAYLOAD}")
+    total = 28 + len(payload)
+    header = struct.pack(">BBHHHBBH4s4s", 0x45, 0, total, ident & 0xFFFF, 0, 64, IPPROTO_UDP,
+                         0, _ip_bytes(src_ip), _ip_bytes(dst_ip))
+    header = header[:10] + struct.pack(">H", _checksum(header)) + header[12:]
+    udp = struct.pack(">HHHH", src_port, dst_port, 8 + len(payload), 0)
+    micros = round(timestamp * 1e6)
+    return b"".join([struct.pack("<IIII", micros // 1_000_000, micros % 1_000_000, total, total),
+                     header, udp, bytes(payload)])
+
+
 def write_pcap(datagrams: Iterable[Datagram | tuple]) -> bytes:
     """A classic pcap (raw IPv4 link type, microsecond stamps) holding the datagrams."""
-    out = [struct.pack("<IHHiIII", PCAP_MAGIC_US, 2, 4, 0, 0, 0xFFFF, LINK_RAW)]
-    for ident, item in enumerate(datagrams):
-        timestamp, (src_ip, src_port), (dst_ip, dst_port), payload = item
-        if len(payload) > MAX_UDP_PAYLOAD:
-            raise PcapError(f"UDP payload of {len(payload)} bytes exceeds {MAX_UDP_PAYLOAD}")
-        total = 28 + len(payload)
-        header = struct.pack(">BBHHHBBH4s4s", 0x45, 0, total, ident & 0xFFFF, 0, 64, IPPROTO_UDP,
-                             0, _ip_bytes(src_ip), _ip_bytes(dst_ip))
-        header = header[:10] + struct.pack(">H", _checksum(header)) + header[12:]
-        udp = struct.pack(">HHHH", src_port, dst_port, 8 + len(payload), 0)
-        micros = round(timestamp * 1e6)
-        out.append(struct.pack("<IIII", micros // 1_000_000, micros % 1_000_000, total, total))
-        out += [header, udp, bytes(payload)]
-    return b"".join(out)
+    return pcap_header() + b"".join(pcap_record(item, ident) for ident, item in enumerate(datagrams))
