@@ -59,3 +59,12 @@ def test_planner_plan_runs_and_the_trace_follows_the_plan(tmp_path, demonstrated
     print(f"\nend-to-end form error ({run.__name__}): median {form['median_mm']:.3f} mm, "
           f"IQR {form['iqr_mm']:.3f} mm, max {form['max_mm']:.3f} mm")
     assert form["max_mm"] < 2 * plan["tolerance_mm"]
+
+
+def test_planner_plan_as_pdl2_passes_the_linter(demonstrated):
+    from pbdcell.pdl2.emit import emit_program
+    from pbdcell.pdl2.lint import lint_source
+    _, plan = demonstrated
+    (text,) = emit_program(plan).values()
+    assert lint_source(text) == []
+    assert text.count("WITH CONDITION[") == 2      # torch on at the seam's first move, off at its last
