@@ -123,11 +123,21 @@ class Calibrator:
         return self.calibrate(x_line, y_line, operator, args.get("method"))
 
     def verify(self, args: dict, operator: str | None) -> dict:
+        """The deviation of a re-traced edge (the verify buffer, or `trace` [[t, x, y, z]...]) from the current frame."""
         edge = args.get("edge", "x")
+        if edge not in ("x", "y"):
+            raise PbdError("verify needs edge x or y")
         current = self.store.current()
         if current is None:
             raise PbdError("no current calibration to verify")
-        return verify_edge(self.acquisitions.trace(f"verify_{edge}")[:, 1:], current.frame, edge)
+        if "trace" in args:
+            try:
+                trace = np.array(args["trace"], dtype=float).reshape(-1, 4)
+            except (ValueError, TypeError):
+                raise PbdError("trace must be a list of [t, x, y, z]") from None
+        else:
+            trace = self.acquisitions.trace(f"verify_{edge}")
+        return {"calibration_id": current.id, **verify_edge(trace[:, 1:], current.frame, edge)}
 
     def history(self, args: dict, operator: str | None) -> list:
         return self.store.history()

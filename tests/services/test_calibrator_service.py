@@ -86,3 +86,15 @@ def test_bad_commands_get_clear_errors(processes, bus_session, tmp_path, command
     wait_alive(bus_session, "calibrator")
     reply = request(bus_session, "test", "calibrator", command, args)
     assert reply["ok"] is False and fragment in reply["error"], reply
+
+
+def test_verify_reports_how_far_a_retraced_edge_is_from_the_current_frame(processes, bus_session, tmp_path):
+    start_calibrator(processes, tmp_path / "c.sqlite")
+    wait_alive(bus_session, "calibrator")
+    _, x_line, y_line = traces(4)
+    request(bus_session, "test", "calibrator", "calibrate_traces", {"x_line": x_line, "y_line": y_line})
+    _, x_again, _ = traces(5)  # another stroke along the same edge of another pose: must not match
+    same = request(bus_session, "test", "calibrator", "verify", {"edge": "x", "trace": x_line})["result"]
+    other = request(bus_session, "test", "calibrator", "verify", {"edge": "x", "trace": x_again})["result"]
+    assert same["within_tolerance"] and same["line_deviation_max_mm"] < 0.1
+    assert not other["within_tolerance"]
