@@ -51,3 +51,11 @@ def test_bad_input_is_refused():
         kinematics.forward([0, 0, 0])
     with pytest.raises(KinematicsError):
         kinematics.inverse(np.full((4, 4), np.nan))
+
+
+def test_nearest_solution_keeps_multi_turn_axes_continuous():
+    previous = np.array([10.0, 20.0, -80.0, 170.0, 40.0, 350.0])
+    pose = kinematics.forward(previous + [0, 0, 0, 20.0, 0, 20.0])     # axes 4 and 6 past +180 / +360
+    nearest = kinematics.nearest_solution(pose, previous)
+    assert np.allclose(nearest, previous + [0, 0, 0, 20.0, 0, 20.0], atol=1e-6)
+    assert np.allclose(kinematics.forward(nearest), pose, atol=1e-6)

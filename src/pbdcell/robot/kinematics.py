@@ -150,10 +150,25 @@ def solutions_within(flange_pose: np.ndarray, limits: JointLimits = JointLimits(
     return [q for q in inverse(flange_pose) if not limits.violations(q)]
 
 
+def _unwrapped_towards(joints: np.ndarray, previous: np.ndarray, limits: JointLimits) -> np.ndarray:
+    """Axes 4 and 6 (multi-turn) moved by whole turns towards `previous`, staying within limits."""
+    out = joints.copy()
+    for axis in (3, 5):
+        turned = out[axis] + 360.0 * np.round((previous[axis] - out[axis]) / 360.0)
+        if limits.min_deg[axis] <= turned <= limits.max_deg[axis]:
+            out[axis] = turned
+    return out
+
+
 def nearest_solution(flange_pose: np.ndarray, previous_deg, limits: JointLimits = JointLimits()) -> np.ndarray:
-    """The solution within limits closest (max axis change) to `previous_deg`."""
-    candidates = solutions_within(flange_pose, limits)
+    """The solution within limits closest (max axis change) to `previous_deg`.
+
+    Axes 4 and 6 turn more than once (+-720 deg), so each solution is first taken the
+    number of whole turns that brings it nearest the previous joints.
+    """
+    previous = np.asarray(previous_deg, dtype=float)
+    candidates = [_unwrapped_towards(q, previous, limits) for q in inverse(flange_pose)]
+    candidates = [q for q in candidates if not limits.violations(q)]
     if not candidates:
         raise KinematicsError("pose is outside the NS-16 reach or joint limits")
-    previous = np.asarray(previous_deg, dtype=float)
     return min(candidates, key=lambda q: float(np.max(np.abs(q - previous))))
