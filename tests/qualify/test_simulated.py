@@ -107,3 +107,12 @@ def test_unknown_subject_and_help(capsys):
     assert "unknown subject" in capsys.readouterr().err
     assert qualify_main(["--help"]) == 0
     assert "--simulated" in capsys.readouterr().out
+
+
+def test_html_tables_every_stage_figure(simulated):
+    out, report = simulated
+    html = (out / "report.html").read_text()
+    # the ISO 9283 path figures and the reproducibility analysis reach the page, not only the JSON
+    assert html.count("ISO 9283 path accuracy AT_P") >= len(report["stages"]["execution"])
+    assert "ISO 5725 reproducibility standard deviation s_R" in html
+    assert "success_rate" in html and "sigma_depth" in html

@@ -70,9 +70,9 @@ def _figure_tables(section: dict, title: str = "") -> str:
     for key, value in section.items():
         if key in ("figures", "raw", "profile") or not isinstance(value, dict):
             continue
-        if all(isinstance(v, dict) and "value" in v for v in value.values()) and value:
-            parts.append(f"<h3>{_text((title + ' ' + key).strip())}</h3>"
-                         + _figures_table({k: v for k, v in value.items() if k != "profile"}))
+        value = {k: v for k, v in value.items() if k != "profile"}  # per-plane arrays: plotted, not tabled
+        if value and all(isinstance(v, dict) and "value" in v for v in value.values()):
+            parts.append(f"<h3>{_text((title + ' ' + key).strip())}</h3>" + _figures_table(value))
         elif any(isinstance(v, dict) for v in value.values()):
             parts.append(_figure_tables(value, (title + " " + key).strip()))
     return "".join(parts)
