@@ -137,3 +137,15 @@ def test_numbers_the_records_cannot_carry():
     assert {r.rule for r in check_plan(s_seam_plan(), limits)} == {"reach"}
     from pbdcell.robot.safety import _encoding_refusals
     assert _encoding_refusals(s_seam_plan(), limits)[0].reason.startswith("cannot be sent as plan records")
+
+
+def test_joint_move_is_checked_along_its_real_curve():
+    # From (-300, 0, 100) to (300, 0, 100) the straight line stays at z = 100, but the axes
+    # moving together lift the tool by about 40 mm on the way: above a 120 mm ceiling.
+    limits = dataclasses.replace(LIMITS, workspace_max_mm=(400.0, 400.0, 120.0))
+    plan = s_seam_plan()
+    plan["moves"] = [transfer([-300.0, 0.0, 100.0], kind="joint"), transfer([300.0, 0.0, 100.0], kind="joint")]
+    plan["seams"] = []
+    found = check_plan(plan, limits)
+    assert [(r.move_index, r.rule) for r in found] == [(1, "workspace")]
+    assert check_plan(with_move(plan, 1, type="linear"), limits) == []

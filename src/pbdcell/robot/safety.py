@@ -5,7 +5,8 @@ Rules: malformed moves, non-finite numbers, speed limits, workspace box (user fr
 NS-16 reach and joint limits (user frame placed in the base by configuration, tool
 offset from the flange), and jumps: torch-on travel that is not a seam (see
 `_jump_refusals`). Paths are checked along their length, not only at targets, so an
-arc that bulges out of the box is caught.
+arc that bulges out of the box is caught; a joint move is checked along the curve its
+tool centre really follows (`joint_motion.JointPath`, joints continued move to move).
 """
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ from scipy.spatial.transform import Rotation, Slerp
 from pbdcell.errors import PbdError
 from pbdcell.robot import kinematics
 from pbdcell.robot.frames import invert, pose_from_pos
+from pbdcell.robot.joint_motion import READY_JOINTS_DEG, CellKinematics, JointPath
+from pbdcell.robot.kinematics import KinematicsError
 from pbdcell.robot.motion import MotionError, move_elements
 from pbdcell.robot.plan_records import plan_to_records
 from pbdcell.robot.records import RecordError
@@ -166,12 +169,32 @@ def _reach_refusal(index: int, points: np.ndarray, fractions: np.ndarray, start_
         flange = base_from_user @ user_from_tool @ flange_from_tool
         if kinematics.solutions_within(flange, limits.joint_limits):
             continue
-        distance = kinematics.wrist_distance_from_shoulder(kinematics.wrist_centre(flange))
-        why = ("no joint solution within the NS-16 joint limits" if kinematics.inverse(flange)
-               else f"wrist centre {distance:.0f} mm from the shoulder, beyond the arm's "
-                    f"{kinematics.WRIST_REACH_MM:.0f} mm")
-        return Refusal(index, "reach", f"at {np.round(point, 3).tolist()} mm (user frame): {why}")
+        return Refusal(index, "reach", f"at {np.round(point, 3).tolist()} mm (user frame): {_unreachable(flange)}")
     return None
+
+
+def _unreachable(flange: np.ndarray) -> str:
+    """Why the NS-16 cannot take this flange pose."""
+    if kinematics.inverse(flange):
+        return "no joint solution within the NS-16 joint limits"
+    distance = kinematics.wrist_distance_from_shoulder(kinematics.wrist_centre(flange))
+    return f"wrist centre {distance:.0f} mm from the shoulder, beyond the arm's {kinematics.WRIST_REACH_MM:.0f} mm"
+
+
+def _joint_move(index: int, position, start_zyz, start_joints, move: dict, cell: CellKinematics):
+    """A joint move's real tool-centre curve, or the reach refusal that prevents it."""
+    end_zyz = [float(v) for v in move["orientation_zyz"]]
+    point, zyz = position, start_zyz or end_zyz
+    try:
+        if start_joints is None:
+            start_joints = cell.joints_for(point, zyz)
+        point, zyz = move["to"], end_zyz
+        end_joints = cell.joints_for(point, zyz, start_joints)
+    except KinematicsError:
+        flange = cell.base_from_user @ pose_from_pos((*point, *zyz)) @ cell.flange_from_tool
+        return None, None, Refusal(index, "reach", f"at {np.round(np.asarray(point, float), 3).tolist()} mm "
+                                                   f"(user frame): {_unreachable(flange)}")
+    return JointPath(cell, start_joints, end_joints), end_joints, None
 
 
 def check_plan(plan: dict, limits: Limits = Limits()) -> list[Refusal]:
@@ -179,35 +202,53 @@ def check_plan(plan: dict, limits: Limits = Limits()) -> list[Refusal]:
     if not isinstance(plan, dict) or not isinstance(plan.get("moves"), list) or not plan["moves"]:
         return [Refusal(-1, "malformed", "the plan has no list of moves")]
     refusals = _schema_refusals(plan)
+    cell = CellKinematics(limits.user_frame_in_base, limits.tool_in_flange, limits.joint_limits)
     previous, position = None, np.asarray(limits.home_mm, dtype=float)
-    orientation = None
+    orientation, joints = None, None
     for index, move in enumerate(plan["moves"]):
         shape = _shape_refusals(index, move)
         if shape:
             refusals += shape
-            previous, position, orientation = None, None, None   # later geometry is unknown
+            previous, position, orientation, joints = None, None, None, None   # later geometry is unknown
             continue
         refusals += _speed_refusals(index, move, limits)
         end_zyz = [float(v) for v in move["orientation_zyz"]]
         if position is None:
             previous, position, orientation = move, np.asarray(move["to"], dtype=float), end_zyz
             continue
-        try:
-            (element,) = move_elements(position, [move])
-        except MotionError as error:
-            refusals.append(Refusal(index, "malformed", str(error).split(": ", 1)[-1]))
-            previous, position, orientation = move, np.asarray(move["to"], dtype=float), end_zyz
-            continue
-        refusals += _jump_refusals(index, move, previous, element.length, limits)
-        points, fractions = _path_samples(element, limits.check_spacing_mm)
-        for refusal in (_workspace_refusal(index, points, limits),
-                        _reach_refusal(index, points, fractions, orientation or end_zyz, end_zyz, limits)):
-            if refusal is not None:
-                refusals.append(refusal)
+        if move["type"] == "joint":
+            # Its path is the curve of the axes moving together: the box is checked along that.
+            element, joints, refusal = _joint_move(index, position, orientation, joints, move, cell)
+            found = [refusal] if refusal else [_workspace_refusal(index, _path_samples(
+                element, limits.check_spacing_mm)[0], limits)]
+            refusals += _jump_refusals(index, move, previous, element.length if element else 0.0, limits)
+        else:
+            try:
+                (element,) = move_elements(position, [move])
+            except MotionError as error:
+                refusals.append(Refusal(index, "malformed", str(error).split(": ", 1)[-1]))
+                previous, position, orientation = move, np.asarray(move["to"], dtype=float), end_zyz
+                joints = None
+                continue
+            refusals += _jump_refusals(index, move, previous, element.length, limits)
+            points, fractions = _path_samples(element, limits.check_spacing_mm)
+            found = [_workspace_refusal(index, points, limits),
+                     _reach_refusal(index, points, fractions, orientation or end_zyz, end_zyz, limits)]
+            joints = _joints_after(cell, move, joints) if found[1] is None else None
+        refusals += [refusal for refusal in found if refusal is not None]
         previous, position, orientation = move, np.asarray(move["to"], dtype=float), end_zyz
     if not refusals:
         refusals += _encoding_refusals(plan, limits)
     return refusals
+
+
+def _joints_after(cell: CellKinematics, move: dict, joints):
+    """Joints at the end of a Cartesian move, continued from `joints` (None if unknown)."""
+    try:
+        near = joints if joints is not None else READY_JOINTS_DEG
+        return cell.joints_for(move["to"], move["orientation_zyz"], near)
+    except KinematicsError:
+        return None
 
 
 def _encoding_refusals(plan: dict, limits: Limits) -> list[Refusal]:
