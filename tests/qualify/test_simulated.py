@@ -44,6 +44,9 @@ def test_tip_stage_reproduces_the_published_sigmas(simulated):
     for axis, published in zip(("x", "y", "depth"), (0.014, 0.015, 0.15)):
         assert tip[f"sigma_{axis}"]["value"] == pytest.approx(published, rel=0.15)
         assert tip[f"sigma_{axis}"]["samples"] > 300
+        # the tracker is unbiased: the mean tip lies within its own 95 % interval of the truth
+        bias = report["stages"]["tip"]["trueness"][f"bias_{axis}"]
+        assert abs(bias["value"]) <= 2 * bias["ci95"]
 
 
 def test_calibration_stage_against_truth_and_bound(simulated):

@@ -120,7 +120,10 @@ def side_by_side(stages: dict) -> list[dict]:
     execution = stages.get("execution") or {}
     rows = [{"experiment": "tip repeatability s_r x / y / depth (mm)", "published": PUBLISHED_SIDE_BY_SIDE["tip_sigma"],
              "pbdcell": _triple([_value(tip, "figures", f"sigma_{a}") for a in ("x", "y", "depth")], 4),
-             "samples": _samples(tip, "figures", "sigma_x")}]
+             "samples": _samples(tip, "figures", "sigma_x")},
+            {"experiment": "tip trueness, |bias| of the mean from the true tip (mm)", "published": None,
+             "pbdcell": None if _value(tip, "trueness", "bias_length") is None else
+             f"{_value(tip, 'trueness', 'bias_length'):.4f}", "samples": _samples(tip, "trueness", "bias_length")}]
     for name, label in (("paper", "published method"), ("optimal", "pbdcell (optimal)"), ("bound", "Cramer-Rao bound")):
         s = synthetic.get(name)
         rows.append({"experiment": f"synthetic frame fit, origin median / P95.45 (mm): {label}",
@@ -148,6 +151,10 @@ def side_by_side(stages: dict) -> list[dict]:
              "pbdcell": None if c is None else f"{_value(c, 'figures', 'transverse_at_lever_from_mean_angle'):.3f}",
              "samples": _samples(c, "figures", "x_angle_mean")},
         ]
+    bound = (cal.get("optimal") or {}).get("bound")
+    rows.append({"experiment": "frame repeatability, origin s_r x / y / z mocap (mm): Cramer-Rao bound at each fit",
+                 "published": None, "pbdcell": _triple([_value(bound, f"origin_sigma_{a}") for a in "xyz"], 4),
+                 "samples": _samples(bound, "origin_sigma_x")})
     for name, label in (("arcs", "pbdcell, lines + arcs"), ("chords", "lines only (chords)")):
         e = execution.get(name)
         rows.append({"experiment": f"form error, S seam, median / IQR / max (mm): {label}",

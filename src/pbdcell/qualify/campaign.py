@@ -70,7 +70,8 @@ def tracked_tip(scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _tip_stage(campaign: Campaign) -> tuple[dict, dict]:
     scenario = make_scenario("dwell", campaign.seed, duration_s=campaign.dwell_s)
     _, _, tip = tracked_tip(scenario)
-    section = stages.tip_section(tip, scenario.world.R_mocap_from_camera, ("x", "y", "depth"), axes_frame="camera")
+    section = stages.tip_section(tip, scenario.world.R_mocap_from_camera, ("x", "y", "depth"), axes_frame="camera",
+                                 true_tip_mm=scenario.tip_mocap_mm[0])
     section["frames_streamed"] = scenario.frame_count
     section["published_sigma_mm"] = list(PUBLISHED_TIP_SIGMA_MM)
     deviation = (tip - tip.mean(axis=0)) @ scenario.world.R_mocap_from_camera
@@ -129,44 +130,66 @@ def executed_pen_trace(plan: dict, step_s: float) -> np.ndarray:
     return samples["p_mm"][samples["process"]]
 
 
+def _variants(campaign: Campaign) -> dict[str, PlannerSettings]:
+    return {"arcs": PlannerSettings(tolerance_mm=campaign.tolerance_mm),
+            "chords": PlannerSettings(tolerance_mm=campaign.tolerance_mm, arcs=False)}
+
+
+def _one_demonstration(campaign: Campaign, seed: int, frame, other_frame) -> dict:
+    """One S-seam demonstration: smoothed, planned each way, executed; all in the plate's frame.
+
+    Keys: seams_found, and when exactly one seam was found: demo (smoothed path), reference,
+    deviation and moves per variant, runs (pen trace per variant and frame)."""
+    scenario = make_scenario("s_seam", seed)
+    params = scenario.seams["seam-1"]["params"]
+    R, offset = canonical_transform(params)
+
+    def to_plate(p_user):
+        return (np.asarray(p_user) - offset) @ R.T
+
+    _, t, tip = tracked_tip(scenario)
+    variants = _variants(campaign)
+    smoothed = smoothed_seams(t, tip, frame.origin, frame.rotation, variants["arcs"])
+    out = {"seams_found": len(smoothed.paths)}
+    if len(smoothed.paths) != 1:
+        return out  # a segmentation failure: counted, not measured
+    out.update(demo=to_plate(smoothed.paths[0]), reference=canonical_seam(params), deviation={}, moves={}, runs={})
+    for name, settings in variants.items():
+        plan = plan_demonstration(t, tip, frame.origin, frame.rotation, settings)
+        programmed = planned_seam_paths(plan)["seam-1"]
+        out["deviation"][name] = fig.two_sided_deviation(programmed, smoothed.paths[0])
+        out["moves"][name] = len(programmed.elements)
+        # the robot's user frame is the true one: the calibration's error reaches the weld
+        out["runs"][name] = to_plate(executed_pen_trace(plan, campaign.trace_step_s))
+    world = scenario.world
+    for name, (origin, rotation) in (("arcs_true_frame", (world.user_origin_mm, world.R_mocap_from_user)),
+                                     ("arcs_recalibrated", (other_frame.origin, other_frame.rotation))):
+        plan = plan_demonstration(t, tip, origin, rotation, variants["arcs"])
+        out["runs"][name] = to_plate(executed_pen_trace(plan, campaign.trace_step_s))
+    return out
+
+
 def _demonstration_stage(campaign: Campaign, frames: list, step: Callable[[str], None]) -> tuple[dict, dict]:
-    frame0 = frames[0]
     # at least two runs per group, so each group has its own scatter
     groups = max(1, min(REPRODUCIBILITY_GROUPS, len(frames), campaign.demonstrations // 2))
-    variants = {"arcs": PlannerSettings(tolerance_mm=campaign.tolerance_mm),
-                "chords": PlannerSettings(tolerance_mm=campaign.tolerance_mm, arcs=False)}
-    demos_canonical, found = [], []
-    runs = {name: [] for name in variants} | {"arcs_true_frame": [], "arcs_recalibrated": []}
-    run_groups, deviations, move_counts = [], {name: [] for name in variants}, {name: [] for name in variants}
-    reference = None
+    variants = list(_variants(campaign))
+    found, demos_canonical, run_groups, reference = [], [], [], None
+    runs = {name: [] for name in [*variants, "arcs_true_frame", "arcs_recalibrated"]}
+    deviations, move_counts = {name: [] for name in variants}, {name: [] for name in variants}
     for d in range(campaign.demonstrations):
-        scenario = make_scenario("s_seam", campaign.seed * 1000 + 500 + d)
-        params = scenario.seams["seam-1"]["params"]
-        R, offset = canonical_transform(params)
-        reference = canonical_seam(params)
-        to_plate = lambda p_user: (np.asarray(p_user) - offset) @ R.T  # noqa: E731
-        _, t, tip = tracked_tip(scenario)
-        smoothed = smoothed_seams(t, tip, frame0.origin, frame0.rotation, variants["arcs"])
-        found.append(len(smoothed.paths))
+        one = _one_demonstration(campaign, campaign.seed * 1000 + 500 + d, frames[0], frames[d % groups])
         step(f"demonstration {d + 1}/{campaign.demonstrations}")
-        if len(smoothed.paths) != 1:
-            continue  # a segmentation failure: counted, not measured
-        demos_canonical.append(to_plate(smoothed.paths[0]))
-        for name, settings in variants.items():
-            plan = plan_demonstration(t, tip, frame0.origin, frame0.rotation, settings)
-            programmed = planned_seam_paths(plan)["seam-1"]
-            deviations[name].append(fig.two_sided_deviation(programmed, smoothed.paths[0]))
-            move_counts[name].append(len(programmed.elements))
-            # the robot's user frame is the true one: the calibration's error reaches the weld
-            runs[name].append(to_plate(executed_pen_trace(plan, campaign.trace_step_s)))
-        world = scenario.world
-        true_plan = plan_demonstration(t, tip, world.user_origin_mm, world.R_mocap_from_user, variants["arcs"])
-        runs["arcs_true_frame"].append(to_plate(executed_pen_trace(true_plan, campaign.trace_step_s)))
-        group = d % groups
-        other = frames[group]
-        recalibrated = plan_demonstration(t, tip, other.origin, other.rotation, variants["arcs"])
-        runs["arcs_recalibrated"].append(to_plate(executed_pen_trace(recalibrated, campaign.trace_step_s)))
-        run_groups.append(group)
+        found.append(one["seams_found"])
+        if "demo" not in one:
+            continue
+        reference = one["reference"]
+        demos_canonical.append(one["demo"])
+        run_groups.append(d % groups)
+        for name in variants:
+            deviations[name].append(one["deviation"][name])
+            move_counts[name].append(one["moves"][name])
+        for name, trace in one["runs"].items():
+            runs[name].append(trace)
 
     section = {"seam": "S seam (80 mm line, two 180 deg arcs of 60 mm, 80 mm line), in the plate's frame",
                "demonstrations": campaign.demonstrations,

@@ -129,7 +129,7 @@ def _approximation(demonstrations: list[dict]) -> tuple[dict | None, list[np.nda
         smoothed = smoothed_seams(demo["t_s"], demo["tip_mocap_mm"], frame["origin_mocap_mm"],
                                   frame["R_mocap_from_user"], settings)
         programmed = planned_seam_paths(plan)
-        for (seam_id, path), polyline in zip(sorted(programmed.items()), smoothed.paths):
+        for path, polyline in zip(programmed.values(), smoothed.paths):  # both in demonstration order
             deviations.append(fig.two_sided_deviation(path, polyline))
             moves.append(len(path.elements))
             smoothed_paths.append(polyline)

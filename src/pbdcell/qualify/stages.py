@@ -12,19 +12,22 @@ from pbdcell.seams import SeamPath
 from . import figures as fig
 
 
-def tip_section(tip_mm, R_frame_from_axes=None, axes=("x", "y", "z"), *, axes_frame: str = "mocap") -> dict:
-    """Tip repeatability of a pointer left on a fixed support: s_r per axis.
+def tip_section(tip_mm, R_frame_from_axes=None, axes=("x", "y", "z"), *, axes_frame: str = "mocap",
+                true_tip_mm=None) -> dict:
+    """Tip repeatability of a pointer left on a fixed support: s_r per axis, and its
+    trueness when the true tip position is known (simulation).
 
     `R_frame_from_axes` (columns = the reporting axes in the tip's frame) turns mocap
     deviations into e.g. the camera's x / y / depth, the axes the published cell quotes.
     """
     tip = np.asarray(tip_mm, dtype=float)
     tip = tip[np.all(np.isfinite(tip), axis=1)]
-    deviation = tip - tip.mean(axis=0)
-    if R_frame_from_axes is not None:
-        deviation = deviation @ np.asarray(R_frame_from_axes, dtype=float)
-    return {"axes": list(axes), "axes_frame": axes_frame, "samples": len(tip),
-            "figures": fig.repeatability(deviation, axes)}
+    R = np.eye(3) if R_frame_from_axes is None else np.asarray(R_frame_from_axes, dtype=float)
+    section = {"axes": list(axes), "axes_frame": axes_frame, "samples": len(tip),
+               "figures": fig.repeatability((tip - tip.mean(axis=0)) @ R, axes)}
+    if true_tip_mm is not None:
+        section["trueness"] = fig.trueness(tip @ R, np.asarray(true_tip_mm, dtype=float) @ R, axes)
+    return section
 
 
 def _predicted_calibration(uncertainties: list[dict]) -> dict:
@@ -86,6 +89,9 @@ def execution_section(reference: SeamPath, traces: list[np.ndarray], groups: lis
                "figures": fig.error_distribution(pooled, "mm", "form error (displacement from the seam)")}
     if len(traces) >= 2:
         section["path"] = fig.path_accuracy_repeatability(reference, traces)
+        # where the torch switches on and off: ISO 9283 pose accuracy and repeatability
+        section["seam_start"] = fig.pose_accuracy_repeatability([t[0] for t in traces], reference.start)
+        section["seam_end"] = fig.pose_accuracy_repeatability([t[-1] for t in traces], reference.end)
     if groups is not None:
         medians = np.array([np.median(d) for d in distances])
         labels = np.asarray(groups)
