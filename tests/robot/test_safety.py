@@ -142,7 +142,7 @@ def test_numbers_the_records_cannot_carry():
 def test_joint_move_is_checked_along_its_real_curve():
     # From (-300, 0, 100) to (300, 0, 100) the straight line stays at z = 100, but the axes
     # moving together lift the tool by about 40 mm on the way: above a 120 mm ceiling.
-    limits = dataclasses.replace(LIMITS, workspace_max_mm=(400.0, 400.0, 120.0))
+    limits = dataclasses.replace(LIMITS, workspace_max_mm=(400.0, 400.0, 120.0), home_mm=(-300.0, 0.0, 100.0))
     plan = s_seam_plan()
     plan["moves"] = [transfer([-300.0, 0.0, 100.0], kind="joint"), transfer([300.0, 0.0, 100.0], kind="joint")]
     plan["seams"] = []
