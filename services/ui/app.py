@@ -63,6 +63,8 @@ def error(status: int, message: str, **extra: Any) -> JSONResponse:
 
 def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], log: StructLog,
                *, clock: Callable[[], float] = time.time) -> FastAPI:
+    if not (STATIC / "index.html").is_file():
+        raise PbdError(f"the UI's page is missing from {STATIC}: this install lacks pbdcell_ui's package data")
     sessions = Sessions(accounts, settings.session_ttl_s, clock)
     rates = {"tip_pose": settings.tip_rate_hz, "mocap_frames": settings.markers_rate_hz,
              "robot_tcp": settings.robot_tcp_rate_hz}

@@ -13,6 +13,7 @@ import sys
 
 from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
 from pbdcell.bus.logs import setup_logging
+from pbdcell.errors import PbdError
 
 from .accounts import AccountsError, hash_password, load_accounts
 from .settings import UiSettings
@@ -57,9 +58,14 @@ def main(argv: list[str]) -> int:
     log = setup_logging("ui", log_level)
     if not accounts:
         log.warning("no operator accounts: the UI is watch-only", accounts_file=settings.accounts_file)
-    app = create_app(settings, bus, accounts, log)
+    try:
+        app = create_app(settings, bus, accounts, log)
+    except PbdError as error:
+        print(f"pbdcell ui: {error}", file=sys.stderr)
+        return 1
     # Open event streams would hold a graceful shutdown forever; give them two seconds.
-    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning",
+    # log_config=None: uvicorn's own messages go through our JSON log lines too.
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", log_config=None,
                             timeout_graceful_shutdown=2, access_log=False)
     uvicorn.Server(config).run()
     return 0

@@ -65,3 +65,4 @@ def test_logout_ends_the_session():
     session_id, _ = sessions.login("alice", "pw")
     sessions.logout(session_id)
     assert sessions.get(session_id) is None
+

@@ -14,7 +14,13 @@ def ui(ui_cell):
     processes, directory = ui_cell.processes, ui_cell.directory
     processes.start("calibrator", "calibrator", "--db-path", str(directory / "calibrator.sqlite"))
     processes.start("planner", "planner", "--db-path", str(directory / "planner.sqlite"))
-    base = start_ui(processes, directory, "--session-ttl-s", "3")
+    reports = directory / "qualify" / "run-1"
+    reports.mkdir(parents=True)
+    (reports / "calibration.json").write_text(json.dumps({"trials": 3, "files": {"rms3d": "hist.png"},
+                                                          "trial_errors": {"rms3d": [1.0] * 1000}}))
+    (reports / "hist.png").write_bytes(PNG)
+    (reports / "secret.png").write_bytes(PNG)
+    base = start_ui(processes, directory, "--session-ttl-s", "3", "--qualify-dir", str(directory / "qualify"))
     wait_for_health(base, ("calibrator", "planner", "ui"))
     return base
 
@@ -22,6 +28,9 @@ def ui(ui_cell):
 @pytest.fixture
 def processes(ui_cell):
     return ui_cell.processes
+
+
+PNG = b"\x89PNG\r\n\x1a\n" + bytes(16)
 
 
 def logged_in(base: str) -> httpx.Client:
@@ -120,6 +129,19 @@ def test_a_command_to_a_service_that_is_not_running_is_503(ui):
     """This module's cell has no robot-gateway."""
     reply = logged_in(ui).post("/api/cmd/robot-gateway/arm", json={})
     assert reply.status_code == 503 and "robot-gateway" in reply.json()["error"]
+
+
+def test_qualify_reports_and_only_their_named_plots_are_served(ui):
+    answer = httpx.get(f"{ui}/api/qualify").json()
+    [report] = answer["reports"]
+    assert (report["subject"], report["dir"], report["plots"]) == ("calibration", "run-1", ["hist.png"])
+    assert "trial_errors" not in report["summary"]  # thousands of numbers stay on the server
+    plot = httpx.get(f"{ui}/api/qualify/plot", params={"dir": "run-1", "name": "hist.png"})
+    assert plot.status_code == 200 and plot.content == PNG
+    for params in ({"dir": "run-1", "name": "secret.png"}, {"dir": "..", "name": "hist.png"},
+                   {"dir": "run-1", "name": "../run-1/hist.png"}):
+        refused = httpx.get(f"{ui}/api/qualify/plot", params=params)
+        assert refused.status_code == 404 and "names a plot" in refused.json()["error"]
 
 
 def test_sessions_expire(ui):

@@ -7,6 +7,8 @@ leaves a screenshot in artifacts/ui/. The tests of this module run in order on o
 from __future__ import annotations
 
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +45,12 @@ def cell(ui_cell):
         processes.start("robot-gateway", "robot-gateway", "--transport", "socket", "--tcp-port", str(tcp_port),
                         "--ftp-port", str(ftp_port), "--db-path", str(directory / "gateway.sqlite"))
         services.append("robot-gateway")
-    base = start_ui(processes, directory)
+    qualify_dir = directory / "qualify"
+    harness = subprocess.run([sys.executable, "-m", "pbdcell", "qualify", "calibration", "--trials", "10",
+                              "--sensitivity-trials", "4", "--no-progress", "--out", str(qualify_dir / "calibration")],
+                             capture_output=True, text=True, timeout=120)
+    assert harness.returncode == 0, harness.stderr
+    base = start_ui(processes, directory, "--qualify-dir", str(qualify_dir))
     wait_for_health(base, tuple(services))
     session = zenoh.open(BusConfig(cell_id="test", connect=(ui_cell.endpoint,)).zenoh_config_object())
     truth = SimTruth(session)
@@ -184,3 +191,11 @@ def test_run_the_plan_on_the_simulated_controller(page, cell):
     assert "median" in page.text_content("#run-trace")
     assert page.locator("#view-top polyline[stroke='var(--pen)']").count() >= 1
     shot(page, "07-pen-trace")
+
+
+def test_qualify_page_shows_the_reports(page):
+    tab(page, "qualify")
+    page.wait_for_selector("#qualify section.report img")
+    assert "calibration" in page.text_content("#qualify h3")
+    page.wait_for_function("[...document.querySelectorAll('#qualify img')].every((i) => i.naturalWidth > 0)")
+    shot(page, "08-qualify")

@@ -16,7 +16,7 @@ export function init(ctx) {
   document.getElementById("cal-compute").addEventListener("click", async () => {
     const method = document.getElementById("cal-method").value || undefined;
     const result = await ctx.act("compute calibration", () => command("calibrator", "compute", method ? { method } : {}));
-    if (result) { showResult(result.id, result.frame); loadHistory(ctx); }
+    if (result) { showResult(result.id, result.frame, { operator: ctx.operator }); loadHistory(ctx); }
   });
   document.getElementById("cal-history").addEventListener("click", async (event) => {
     const button = event.target.closest("button");
