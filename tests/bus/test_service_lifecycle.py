@@ -70,3 +70,18 @@ def test_a_command_nobody_serves_gets_a_clear_error(bus_session):
 
     with pytest.raises(PbdError, match="no answer"):
         request(bus_session, "test", "planner", "nothing", timeout_s=0.5)
+
+
+def test_a_service_waiting_for_an_absent_router_still_stops_on_sigterm(cell_env):
+    from tests.conftest import free_port
+
+    env = {**cell_env, "PBD_ZENOH_CONNECT": f"tcp/127.0.0.1:{free_port()}"}  # nobody listens there
+    proc = subprocess.Popen([sys.executable, "-c", SERVICE], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        time.sleep(2.0)
+        assert proc.poll() is None  # still waiting for the router, as it should
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()

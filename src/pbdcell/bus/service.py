@@ -241,10 +241,15 @@ def running(name: str, bus: BusConfig, *, log_level: str = "info") -> Iterator[S
     log.info("starting", cell=bus.cell_id, connect=list(bus.connect), user=bus.user)
     stop_requested = threading.Event()
     previous = {}
-    if threading.current_thread() is threading.main_thread():
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    if in_main_thread:
+        # While open() waits for the router there is nothing to close: a signal just ends the process.
         for signum in (signal.SIGTERM, signal.SIGINT):
-            previous[signum] = signal.signal(signum, lambda *_: stop_requested.set())
+            previous[signum] = signal.signal(signum, signal.SIG_DFL)
     session = zenoh.open(bus.zenoh_config_object())
+    if in_main_thread:
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(signum, lambda *_: stop_requested.set())
     svc = Service(name, bus, session, log)
     watcher = threading.Thread(target=lambda: (stop_requested.wait(), svc.stop.set()), daemon=True)
     watcher.start()

@@ -213,6 +213,11 @@ class SimController:
         self._save_state()
         return None
 
+    def last_move(self) -> dict | None:
+        """The move executed last (a plan move dict with its `seq`), or None before any."""
+        with self._trace_lock:
+            return dict(self._runs[-1]["moves"][-1]) if self._runs and self._runs[-1]["moves"] else None
+
     def status(self) -> dict:
         """Plain data for a state display: plan, last executed move, TCP position (user frame)."""
         return {"plan_tag": self.plan_tag, "last_executed": self.last_executed,

@@ -28,19 +28,14 @@ class SimRobotBus:
             with self._lock:
                 self._run_start, self._executed = len(self.controller.trace(self.dt_s)["t_s"]), 0
         elif event == "executed":
-            status = self.controller.status()
+            status, move = self.controller.status(), self.controller.last_move() or {}
             with self._lock:
                 self._executed += 1
             self.tcp.send(ROBOT_TCP.build(position_mm=[float(v) for v in status["position_mm"]],
                                           orientation_zyz=status["orientation_zyz_deg"], seq=int(message["seq"]),
-                                          process=bool(self._process_of(message["seq"]))))
+                                          process=bool(move.get("process", False))))
         elif event in ("done", "halted", "error"):
             self.publish_trace()
-
-    def _process_of(self, seq: int) -> bool:
-        trace = self.controller.trace(self.dt_s)
-        on = trace["process"][trace["seq"] == seq]
-        return bool(on.any()) if len(on) else False
 
     def publish_trace(self) -> None:
         trace = self.controller.trace(self.dt_s)
