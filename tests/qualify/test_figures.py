@@ -156,3 +156,12 @@ def test_two_sided_deviation_of_an_offset_polyline():
 def test_rss_with_unknowns():
     assert fig.rss([0.3, 0.4]) == pytest.approx(0.5)
     assert fig.rss([0.3, None]) is None
+
+
+def test_pen_points_start_where_the_torch_switches_on():
+    from pbdcell.qualify.stages import pen_points
+
+    p = np.arange(7.0)[:, None] * [1.0, 0.0, 0.0]
+    process = np.array([0, 0, 1, 1, 0, 1, 1], dtype=bool)
+    np.testing.assert_array_equal(pen_points(p, process)[:, 0], [1, 2, 3, 4, 5, 6])
+    assert len(pen_points(p, np.zeros(7, bool))) == 0

@@ -70,8 +70,8 @@ def test_report_from_recordings(recordings, capsys):
     execution = stages["execution"]["arcs"]
     assert execution["runs"] == 2 and execution["figures"]["max"]["value"] < 0.3
     assert execution["path"]["RT"]["runs"] == 2
-    # the torch switches on at the seam's start: ISO 9283 AP there is within the planner's tolerance
-    assert execution["seam_start"]["AP"]["value"] < 0.2 and execution["seam_start"]["AP"]["samples"] == 2
+    # planned in the true frame, the torch switches on at the seam's start (ISO 9283 AP)
+    assert execution["seam_start"]["AP"]["value"] < 0.05 and execution["seam_start"]["AP"]["samples"] == 2
     assert stages["tip"]["figures"]["sigma_x"]["samples"] > 100
     assert any("synthetic" in m for m in report["missing"])
     html = (out / "report.html").read_text()

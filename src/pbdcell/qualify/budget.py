@@ -121,7 +121,7 @@ def side_by_side(stages: dict) -> list[dict]:
     rows = [{"experiment": "tip repeatability s_r x / y / depth (mm)", "published": PUBLISHED_SIDE_BY_SIDE["tip_sigma"],
              "pbdcell": _triple([_value(tip, "figures", f"sigma_{a}") for a in ("x", "y", "depth")], 4),
              "samples": _samples(tip, "figures", "sigma_x")},
-            {"experiment": "tip trueness, |bias| of the mean from the true tip (mm)", "published": None,
+            {"experiment": "tip trueness: length of the bias of the mean from the true tip (mm)", "published": None,
              "pbdcell": None if _value(tip, "trueness", "bias_length") is None else
              f"{_value(tip, 'trueness', 'bias_length'):.4f}", "samples": _samples(tip, "trueness", "bias_length")}]
     for name, label in (("paper", "published method"), ("optimal", "pbdcell (optimal)"), ("bound", "Cramer-Rao bound")):

@@ -7,7 +7,7 @@ in, (report sections, raw arrays for plots) out.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from typing import Callable
 
 import numpy as np
@@ -127,7 +127,7 @@ def executed_pen_trace(plan: dict, step_s: float) -> np.ndarray:
     moves = plan["moves"]
     path = motion.segments(moves[0]["to"], moves[1:])
     samples = motion.sample(path, step_s)
-    return samples["p_mm"][samples["process"]]
+    return stages.pen_points(samples["p_mm"], samples["process"])
 
 
 def _variants(campaign: Campaign) -> dict[str, PlannerSettings]:
@@ -240,7 +240,3 @@ def run_simulated_campaign(campaign: Campaign = Campaign(), progress: Progress |
     report = {"tip": tip, "calibration": calibration, "synthetic_calibration": synthetic,
               "demonstration": demonstration, "execution": execution}
     return report, {"tip": tip_raw, "synthetic": synthetic_raw, **demo_raw}
-
-
-def quick_campaign(seed: int = 1) -> Campaign:
-    return replace(QUICK, seed=seed)

@@ -108,11 +108,11 @@ def load_traces(directory: Path) -> list[np.ndarray]:
     for path in sorted(directory.iterdir()):
         if path.suffix.lower() == ".csv":
             rows = _csv_rows(path, ("x_mm", "y_mm", "z_mm", "process"))
-            traces.append(rows[rows[:, 3] > 0, :3])
+            traces.append(stages.pen_points(rows[:, :3], rows[:, 3] > 0))
         elif path.suffix.lower() == ".json":
             data = json.loads(path.read_text())
             p, on = np.asarray(data["p_mm"], dtype=float).reshape(-1, 3), np.asarray(data["process"], dtype=bool)
-            traces.append(p[on])
+            traces.append(stages.pen_points(p, on))
     return [t for t in traces if len(t)]
 
 

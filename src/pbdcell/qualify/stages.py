@@ -12,6 +12,15 @@ from pbdcell.seams import SeamPath
 from . import figures as fig
 
 
+def pen_points(p_mm, process) -> np.ndarray:
+    """The points of a sampled tool path where the torch is on, each torch-on stretch starting
+    where it switched on: the sample before the first process sample is the move's start."""
+    process = np.asarray(process, dtype=bool)
+    on = process.copy()
+    on[:-1] |= process[1:] & ~process[:-1]
+    return np.asarray(p_mm, dtype=float)[on]
+
+
 def tip_section(tip_mm, R_frame_from_axes=None, axes=("x", "y", "z"), *, axes_frame: str = "mocap",
                 true_tip_mm=None) -> dict:
     """Tip repeatability of a pointer left on a fixed support: s_r per axis, and its
