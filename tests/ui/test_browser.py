@@ -134,6 +134,7 @@ def test_calibrate_with_the_guided_edges(page, cell):
     page.wait_for_selector("#cal-result-table")
     assert "predicted error 1 m away" in page.text_content("#cal-result")
     page.wait_for_selector("#cal-history tr.current")
+    page.wait_for_selector("#view-top polyline[stroke='var(--edge)']")  # the two traced edges
     shot(page, "03-calibrated")
     current = next(c for c in bus_command(cell, "calibrator", "history") if c["current"])
     assert current["operator"] == OPERATOR
@@ -158,6 +159,7 @@ def test_record_a_demonstration_and_plan_it(page, cell):
     page.click("#plan-submit")
     page.wait_for_selector("#plan-summary")
     assert "1 seam(s)" in page.text_content("#plan-summary")
+    assert page.locator("#plan-seams tr").count() == 2  # header and seam-1
     page.click("#plan-pdl2-box summary")
     page.wait_for_function("document.querySelector('#plan-pdl2').textContent.includes('PROGRAM')")
     page.click("#plan-json-box summary")

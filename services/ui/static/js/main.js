@@ -13,7 +13,8 @@ import { esc, fmt, kvRows } from "./dom.js";
 const store = new LiveStore();
 const views = createViews();
 // What the pages put on the views: a demonstration (mocap mm) and a plan (user frame).
-const shown = { demoSamples: null, plan: null };
+// Edge traces are [t, x, y, z] rows, demonstration samples [t, x, y, z, frame], both mocap mm.
+const shown = { edgeTraces: null, demoSamples: null, plan: null };
 const ctx = { store, shown, say, operator: null, redraw: () => scheduleRender(), page: "live" };
 
 function say(text, isError = false) {
@@ -137,6 +138,7 @@ function scene() {
     const length = 100;
     out.axes = { origin: [0, 0, 0], ends: [[length, 0, 0], [0, length, 0], [0, 0, length]] };
   }
+  if (shown.edgeTraces) out.edges = shown.edgeTraces.map((trace) => thin(trace, 1500).map((r) => display.fromMocap(r.slice(1, 4))));
   if (shown.demoSamples) out.demo = [thin(shown.demoSamples, 3000).map((s) => display.fromMocap(s.slice(1, 4)))];
   // Plans, the tool path and the pen trace are in the user frame: shown only when the display is too.
   if (display.frame) {

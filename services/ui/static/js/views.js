@@ -25,6 +25,7 @@ export class View {
     const parts = [];
     parts.push(this.scaleBar(width, height, s));
     if (scene.axes) parts.push(this.frameAxes(scene.axes, X, Y, s));
+    for (const edge of scene.edges || []) parts.push(line(edge, 'stroke="var(--edge)" stroke-width="1.5"'));
     for (const seam of scene.demo || []) parts.push(line(seam, 'stroke="var(--seam)" stroke-width="1.2" opacity=".8"'));
     for (const move of scene.moves || []) {
       parts.push(line(move.points, move.process
@@ -53,7 +54,7 @@ export class View {
       if (!Number.isFinite(x) || !Number.isFinite(y)) return;
       x0 = Math.min(x0, x); x1 = Math.max(x1, x); y0 = Math.min(y0, y); y1 = Math.max(y1, y);
     };
-    for (const group of [scene.demo || [], (scene.moves || []).map((m) => m.points), scene.pen || []])
+    for (const group of [scene.edges || [], scene.demo || [], (scene.moves || []).map((m) => m.points), scene.pen || []])
       for (const pl of group) for (const p of pl) take(p);
     for (const p of [...(scene.trail || []), ...(scene.markers || []), ...(scene.tcp || [])]) take(p);
     if (scene.tip) take(scene.tip);

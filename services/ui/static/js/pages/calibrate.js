@@ -13,10 +13,29 @@ export function init(ctx) {
   for (const button of document.querySelectorAll("[data-edge-stop]")) {
     button.addEventListener("click", () => ctx.act("stop edge", () => command("calibrator", "stop_edge")));
   }
+  for (const button of document.querySelectorAll("[data-verify-start]")) {
+    const edge = button.dataset.verifyStart;
+    button.addEventListener("click", () => ctx.act(`trace ${edge} for verification`,
+      () => command("calibrator", "start_edge", { edge, purpose: "verify" })));
+  }
+  for (const button of document.querySelectorAll("[data-verify]")) {
+    const edge = button.dataset.verify;
+    button.addEventListener("click", async () => {
+      const v = await ctx.act(`verify ${edge}`, () => command("calibrator", "verify", { edge }));
+      if (v) {
+        document.getElementById("verify-result").textContent = `${edge}: ${v.points_used} points, deviation RMS `
+          + `${fmt(v.deviation_rms_mm, 3)} mm, max ${fmt(v.deviation_max_mm, 3)} mm`;
+      }
+    });
+  }
   document.getElementById("cal-compute").addEventListener("click", async () => {
     const method = document.getElementById("cal-method").value || undefined;
     const result = await ctx.act("compute calibration", () => command("calibrator", "compute", method ? { method } : {}));
-    if (result) { showResult(result.id, result.frame, { operator: ctx.operator }); loadHistory(ctx); }
+    if (!result) return;
+    showResult(result.id, result.frame, { operator: ctx.operator });
+    loadHistory(ctx);
+    const stored = await ctx.act("", () => read("calibrator", "get", { id: result.id }));
+    if (stored) { ctx.shown.edgeTraces = [stored.x_line, stored.y_line]; ctx.redraw(); }
   });
   document.getElementById("cal-history").addEventListener("click", async (event) => {
     const button = event.target.closest("button");
@@ -27,7 +46,11 @@ export function init(ctx) {
       loadHistory(ctx);
     } else {
       const stored = await ctx.act("", () => read("calibrator", "get", { id }));
-      if (stored) showResult(stored.id, stored.frame, stored);
+      if (stored) {
+        showResult(stored.id, stored.frame, stored);
+        ctx.shown.edgeTraces = [stored.x_line, stored.y_line];
+        ctx.redraw();
+      }
     }
   });
 }

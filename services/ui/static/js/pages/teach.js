@@ -28,9 +28,15 @@ export function init(ctx) {
     const result = await ctx.act("plan", () => command("planner", "plan", args));
     if (!result) return;
     const warnings = (result.warnings || []).map((w) => `<li>${esc(typeof w === "string" ? w : JSON.stringify(w))}</li>`).join("");
+    const seams = (result.seams || []).map((m) => `<tr><td>${esc(m.id)}</td><td>${fmt(m.length_mm, 1)}</td>`
+      + `<td>${m.lines ?? "—"}</td><td>${m.arcs ?? "—"}</td><td>${fmt(m.max_deviation_mm, 3)}</td>`
+      + `<td>${esc(m.source ?? "")}</td></tr>`).join("");
     document.getElementById("plan-result").innerHTML =
       `<p id="plan-summary">Plan <b>${esc(result.plan_id)}</b> version <b>${result.plan_version}</b>: `
-      + `${result.moves} moves, ${(result.seams || []).length} seam(s)</p>` + (warnings ? `<ul>${warnings}</ul>` : "");
+      + `${result.moves} moves, ${(result.seams || []).length} seam(s)</p>`
+      + (seams ? `<table class="grid" id="plan-seams"><tr><th>seam</th><th>length mm</th><th>lines</th><th>arcs</th>`
+        + `<th>max deviation mm</th><th>found by</th></tr>${seams}</table>` : "")
+      + (warnings ? `<p>Planner warnings:</p><ul>${warnings}</ul>` : "");
     await loadPlans(ctx);
     await showPlan(ctx, result.plan_id, result.plan_version);
   });
