@@ -1,0 +1,1 @@
+"""pbdcell_ui: the web UI service (`pbdcell ui`); see docs/ui.md."""

@@ -32,7 +32,7 @@ export function arcPoints(a, via, b, segments = 24) {
   const centre = add(a, scale(add(scale(cross(w, u), dot(v, v)), scale(cross(v, w), dot(u, u))), 1 / (2 * ww)));
   const ra = sub(a, centre), rb = sub(b, centre), rv = sub(via, centre);
   const radius = norm(ra);
-  const e1 = scale(ra, 1 / radius), e2 = scale(cross(scale(w, 1 / Math.sqrt(ww)), e1), 1);
+  const e1 = scale(ra, 1 / radius), e2 = cross(scale(w, 1 / Math.sqrt(ww)), e1);
   const angleOf = (r) => { const t = Math.atan2(dot(r, e2), dot(r, e1)); return t < 0 ? t + 2 * Math.PI : t; };
   let end = angleOf(rb);
   if (angleOf(rv) > end) end -= 2 * Math.PI; // via lies on the other way round
