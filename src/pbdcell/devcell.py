@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 import queue
+import secrets
 import signal
 import subprocess
 import sys
@@ -46,7 +47,23 @@ def cell_children(args: argparse.Namespace) -> list[Child]:
                             "--root", f"{args.state_dir}/controller-ud"]),
         Child("robot-gateway", ["robot-gateway", "--ftp-port", str(args.robot_ftp_port),
                                 "--tcp-port", str(args.robot_tcp_port), "--db-path", f"{args.state_dir}/gateway.sqlite"]),
+        Child("ui", ["ui", "--host", "127.0.0.1", "--port", str(args.ui_port),
+                     "--accounts-file", str(Path(args.state_dir) / "ui-accounts.toml")]),
     ]
+
+
+def dev_operator_account(state_dir: Path) -> tuple[str, str]:
+    """The development cell's operator login, made once with a random password (kept beside the hash)."""
+    accounts, secret = state_dir / "ui-accounts.toml", state_dir / "ui-operator-password.txt"
+    if not accounts.exists() or not secret.exists():
+        state_dir.mkdir(parents=True, exist_ok=True)
+        password = secrets.token_urlsafe(12)
+        hashed = subprocess.run([sys.executable, "-m", "pbdcell", "ui", "hash-password", "--stdin"], input=password,
+                                capture_output=True, text=True, check=True).stdout.strip()
+        accounts.write_text(f"[accounts.operator]\n{hashed}\n")
+        secret.write_text(password + "\n")
+        secret.chmod(0o600)
+    return "operator", secret.read_text().strip()
 
 
 class Cell:
@@ -136,6 +153,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--natnet-version", default="3.0")
     parser.add_argument("--robot-ftp-port", type=int, default=2121, help="simulated controller's FTP port")
     parser.add_argument("--robot-tcp-port", type=int, default=5151, help="simulated controller's socket port")
+    parser.add_argument("--ui-port", type=int, default=8080)
     parser.add_argument("--scenario", default="demo")
     parser.add_argument("--rate-hz", type=float, default=120.0)
     parser.add_argument("--cell", default=os.environ.get("PBD_CELL_ID", "cell1"))
@@ -149,6 +167,8 @@ def main(argv: list[str]) -> int:
     for signum in (signal.SIGTERM, signal.SIGINT):
         signal.signal(signum, lambda *_: stop.set())
     print(f"[up] cell {args.cell!r}: logs in {args.log_dir}/; Ctrl-C stops everything", flush=True)
+    user, password = dev_operator_account(Path(args.state_dir))
+    print(f"[up] web UI: http://127.0.0.1:{args.ui_port}/  (operator login: {user} / {password})", flush=True)
     try:
         for child in cell.children:
             cell.start(child)
