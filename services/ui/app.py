@@ -243,8 +243,9 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
         except qualify_files.QualifyFilesError as exc:
             raise HTTPException(409, str(exc)) from None
         reports = [{"subject": e["subject"], "dir": e["dir"], "table": qualify_files.report_table(e),
-                    "plots": [n for n in (e["report"].get("files") or {}).values() if str(n).endswith(".png")],
-                    "summary": {k: v for k, v in e["report"].items() if k not in ("trial_errors", "files")}}
+                    "plots": qualify_files.plot_names(e), "html": e["subject"] == "report",
+                    "summary": {k: v for k, v in e["report"].items()
+                                if k not in ("trial_errors", "files", "plots", "stages")}}
                    for e in found]
         return plain_json({"qualify_dir": settings.qualify_dir, "reports": reports})
 
@@ -256,5 +257,14 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
         except qualify_files.QualifyFilesError as exc:
             raise HTTPException(404, str(exc)) from None
         return FileResponse(path, media_type="image/png")
+
+    @app.get("/api/qualify/html", summary="The self-contained HTML of a full qualification report", tags=["qualify"],
+             response_class=FileResponse)
+    async def qualify_html(dir: str) -> FileResponse:
+        try:
+            path = await asyncio.to_thread(qualify_files.html_path, settings.qualify_dir, dir)
+        except qualify_files.QualifyFilesError as exc:
+            raise HTTPException(404, str(exc)) from None
+        return FileResponse(path, media_type="text/html")
 
     return app

@@ -1,7 +1,9 @@
 """The Qualify page's data: `pbdcell qualify ...` output directories found under `qualify_dir`.
 
-A report is a `<subject>.json` written by a harness with a `files` map naming its plots;
-only files that a report names are served, so the directory is never browsable.
+A report is a `<subject>.json` written by a harness with a map naming its plots (`files`
+for `pbdcell qualify calibration`, `plots` for the full report of `pbdcell qualify
+--simulated` / `report`, which also has its `report.html`); only files that a report names
+are served, so the directory is never browsable.
 """
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ from pathlib import Path
 
 from pbdcell.errors import PbdError
 
-SUBJECTS = ("calibration",)  # harnesses of `pbdcell qualify` that write <subject>.json
+SUBJECTS = ("calibration", "report")  # what `pbdcell qualify` writes: <subject>.json
 
 
 class QualifyFilesError(PbdError):
@@ -35,8 +37,21 @@ def find_reports(root: str | None) -> list[dict]:
     return found
 
 
+def plot_names(entry: dict) -> list[str]:
+    report = entry["report"]
+    named = (report.get("plots") if entry["subject"] == "report" else report.get("files")) or {}
+    return [str(n) for n in named.values() if str(n).endswith(".png")]
+
+
 def report_table(entry: dict) -> str | None:
     """The harness's own text table of a report, if the harness can format it."""
+    if entry["subject"] == "report":
+        from pbdcell.qualify.budget import format_budget, format_side_by_side
+        try:
+            parts = [format_side_by_side(entry["report"]["side_by_side"])] if entry["report"].get("side_by_side") else []
+            return "\n\n".join(parts + [format_budget(entry["report"]["budget"])])
+        except (KeyError, TypeError, ValueError):
+            return None
     if entry["subject"] == "calibration":
         from pbdcell.qualify.calibration_report import format_table
         try:
@@ -49,7 +64,16 @@ def report_table(entry: dict) -> str | None:
 def plot_path(root: str | None, directory: str, name: str) -> Path:
     """The path of a plot that some report in `directory` names; anything else is refused."""
     for entry in find_reports(root):
-        if entry["dir"] == directory and name in (entry["report"].get("files") or {}).values() \
-                and name.endswith(".png"):
+        if entry["dir"] == directory and name in plot_names(entry):
             return Path(root) / directory / name
     raise QualifyFilesError(f"no report in {directory!r} names a plot {name!r}")
+
+
+def html_path(root: str | None, directory: str) -> Path:
+    """The self-contained report.html beside a full report in `directory`."""
+    for entry in find_reports(root):
+        if entry["dir"] == directory and entry["subject"] == "report":
+            path = Path(root) / directory / "report.html"
+            if path.is_file():
+                return path
+    raise QualifyFilesError(f"no full qualification report in {directory!r}")

@@ -48,7 +48,7 @@ def cell_children(args: argparse.Namespace) -> list[Child]:
         Child("robot-gateway", ["robot-gateway", "--ftp-port", str(args.robot_ftp_port),
                                 "--tcp-port", str(args.robot_tcp_port), "--db-path", f"{args.state_dir}/gateway.sqlite"]),
         Child("ui", ["ui", "--host", "127.0.0.1", "--port", str(args.ui_port),
-                     "--accounts-file", str(Path(args.state_dir) / "ui-accounts.toml")]),
+                     "--accounts-file", str(Path(args.state_dir) / "ui-accounts.toml"), "--qualify-dir", args.qualify_dir]),
     ]
 
 
@@ -154,6 +154,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--robot-ftp-port", type=int, default=2121, help="simulated controller's FTP port")
     parser.add_argument("--robot-tcp-port", type=int, default=5151, help="simulated controller's socket port")
     parser.add_argument("--ui-port", type=int, default=8080)
+    parser.add_argument("--qualify-dir", default="var/qualify", help="where the UI finds qualification reports")
     parser.add_argument("--scenario", default="demo")
     parser.add_argument("--rate-hz", type=float, default=120.0)
     parser.add_argument("--cell", default=os.environ.get("PBD_CELL_ID", "cell1"))

@@ -20,6 +20,12 @@ def ui(ui_cell):
                                                           "trial_errors": {"rms3d": [1.0] * 1000}}))
     (reports / "hist.png").write_bytes(PNG)
     (reports / "secret.png").write_bytes(PNG)
+    full = directory / "qualify" / "full-1"  # the shape `pbdcell qualify --simulated --out` writes
+    full.mkdir(parents=True)
+    (full / "report.json").write_text(json.dumps({"title": "t", "plots": {"tip:density": "tip_density.png"},
+                                                  "budget": [], "side_by_side": [], "stages": {"tip": {}}}))
+    (full / "tip_density.png").write_bytes(PNG)
+    (full / "report.html").write_text("<html><body>qualification</body></html>")
     base = start_ui(processes, directory, "--session-ttl-s", "3", "--qualify-dir", str(directory / "qualify"))
     wait_for_health(base, ("calibrator", "planner", "ui"))
     return base
@@ -133,8 +139,14 @@ def test_a_command_to_a_service_that_is_not_running_is_503(ui):
 
 def test_qualify_reports_and_only_their_named_plots_are_served(ui):
     answer = httpx.get(f"{ui}/api/qualify").json()
-    [report] = answer["reports"]
+    full, report = sorted(answer["reports"], key=lambda r: r["dir"])
     assert (report["subject"], report["dir"], report["plots"]) == ("calibration", "run-1", ["hist.png"])
+    assert (full["subject"], full["plots"], full["html"]) == ("report", ["tip_density.png"], True)
+    assert "stages" not in full["summary"] and full["table"].startswith("| stage")
+    html = httpx.get(f"{ui}/api/qualify/html", params={"dir": "full-1"})
+    assert html.status_code == 200 and "qualification" in html.text
+    assert httpx.get(f"{ui}/api/qualify/html", params={"dir": "run-1"}).status_code == 404
+    assert httpx.get(f"{ui}/api/qualify/plot", params={"dir": "full-1", "name": "tip_density.png"}).status_code == 200
     assert "trial_errors" not in report["summary"]  # thousands of numbers stay on the server
     plot = httpx.get(f"{ui}/api/qualify/plot", params={"dir": "run-1", "name": "hist.png"})
     assert plot.status_code == 200 and plot.content == PNG

@@ -9,8 +9,9 @@ export async function shown(ctx) {
   const box = document.getElementById("qualify");
   const answer = await ctx.act("", () => get("/api/qualify"));
   if (!answer) return;
-  const missing = "<p class=\"muted\">Not available yet in the UI: qualification of tip measurement, demonstrations, "
-    + "path approximation and the pen-trace form error (their harnesses do not exist yet).</p>";
+  const missing = "<p class=\"muted\">The full report (tip, calibration, demonstration, path approximation, form error, "
+    + "error budget) comes from <code>pbdcell qualify --simulated --out DIR</code> or "
+    + "<code>pbdcell qualify report ... --out DIR</code>.</p>";
   if (!answer.reports.length) {
     box.innerHTML = `<p>No qualification results ${answer.qualify_dir ? `in <code>${esc(answer.qualify_dir)}</code>`
       : "(the UI has no qualify_dir)"}. Run <code>pbdcell qualify calibration --out DIR</code> and start the UI with `
@@ -20,8 +21,10 @@ export async function shown(ctx) {
   box.innerHTML = answer.reports.map((r) => {
     const plots = r.plots.map((name) => `<img alt="${esc(name)}" src="/api/qualify/plot?dir=${encodeURIComponent(r.dir)}`
       + `&name=${encodeURIComponent(name)}">`).join("");
+    const link = r.html ? `<p><a href="/api/qualify/html?dir=${encodeURIComponent(r.dir)}" target="_blank">`
+      + "open the full report</a></p>" : "";
     return `<section class="report"><h3>${esc(r.subject)} <span class="muted">${esc(r.dir || ".")}</span></h3>`
-      + (r.table ? `<pre>${esc(r.table)}</pre>` : `<pre>${esc(JSON.stringify(r.summary, null, 1))}</pre>`)
+      + link + (r.table ? `<pre>${esc(r.table)}</pre>` : `<pre>${esc(JSON.stringify(r.summary, null, 1))}</pre>`)
       + plots + "</section>";
-  }).join("") + missing;
+  }).join("") + (answer.reports.some((r) => r.html) ? "" : missing);
 }
