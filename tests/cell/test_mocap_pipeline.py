@@ -153,3 +153,19 @@ def test_a_recorded_session_replays_the_same_frames(processes, bus_session, tmp_
     assert len(recorded) > 200
     key = lambda m: (m["frame"], m["mocap_timestamp_s"], m["markers_mm"])
     assert [key(m) for m in replayed[:len(recorded)]] == [key(m) for m in recorded]
+
+
+def test_capture_discovers_the_server(processes, bus_session):
+    probe = Collector(bus_session, "test", "tip_pose", "capture_status")
+    try:
+        port = udp_port_pair()
+        ports = ["--command-port", str(port), "--data-port", str(port + 1)]
+        processes.start("sim", "sim", "--scenario", "idle", "--unicast", *ports)
+        # On a plant network the request is broadcast; on loopback it goes to 127.0.0.1, same bytes.
+        processes.start("capture", "capture", "--source", "natnet", "--unicast", "--server", "discover",
+                        "--discovery-address", "127.0.0.1", "--interface", "127.0.0.1", *ports)
+        processes.start("tracker", "tracker")
+        probe.wait_for("tip_pose", 50)
+    finally:
+        probe.close()
+    assert "discovered" in processes.log("capture")
