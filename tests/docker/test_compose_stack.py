@@ -5,10 +5,12 @@ tests that need robot-gateway, sim-robot or the UI skip, saying so, until those 
 """
 from __future__ import annotations
 
+import json
 import subprocess
 import textwrap
 import threading
 import time
+import urllib.request
 
 import pytest
 import zenoh
@@ -302,14 +304,32 @@ def test_swapping_the_planner_for_another_container_on_the_same_topics(stack, im
 
 # --- parts that need services still being written ----------------------------------------
 
-@pytest.mark.skipif(not service_exists("pbdcell_ui.main"), reason="the UI service (pbdcell_ui) does not exist yet")
-@pytest.mark.skipif(not service_exists("pbdcell_robot_gateway.main"),
-                    reason="robot-gateway (pbdcell_robot_gateway) does not exist yet")
 def test_full_cycle_unattended_and_the_ui_reports_the_trace_with_its_form_error(stack):
-    pytest.skip("needs robot-gateway, sim-robot listening on the robot network (--bind) and the UI's trace API")
-
-
-def test_capture_cannot_reach_the_real_robot_gateway_or_ui(stack):
     if not (service_exists("pbdcell_ui.main") and service_exists("pbdcell_robot_gateway.main")):
-        pytest.skip("robot-gateway and the UI are not both importable yet; stand-ins cover their segments above")
-    pytest.skip("run with the real robot-gateway and UI containers once sim-robot can bind the robot network")
+        pytest.skip("the UI or robot-gateway service does not exist yet")
+    pytest.skip("not written yet: needs sim-robot to listen on the robot network (`pbdcell sim-robot` binds "
+                "127.0.0.1 only, no --bind yet), then robot-gateway + sim-robot in the stack and the UI's trace API")
+
+
+@pytest.mark.skipif(not service_exists("pbdcell_ui.main"), reason="the UI service (pbdcell_ui) does not exist yet")
+def test_the_ui_serves_the_plant_side_sees_the_cell_and_capture_cannot_reach_it(stack):
+    stack.up("ui")
+    port = stack.compose("port", "ui", "8080").stdout.strip().rsplit(":", 1)[1]
+
+    def state() -> dict:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/state", timeout=10) as response:
+            return json.loads(response.read())
+
+    # The UI's own liveliness subscriber (through the router, as user `ui`) sees the cell.
+    wait_until(lambda: all(state()["health"].get(s) for s in ("capture", "tracker", "planner")), 60,
+               "the UI to report the services' health")
+    assert state()["cell_id"] == CELL
+    ui_ip = next(iter(stack.inspect("ui")["NetworkSettings"]["Networks"].values()))["IPAddress"]
+    assert probe(stack, "router", f"{ui_ip}:8080")[f"{ui_ip}:8080"] == "open"
+    seen = probe(stack, "capture", "ui:8080", f"{ui_ip}:8080")
+    assert seen["ui:8080"] == "no-name" and seen[f"{ui_ip}:8080"] != "open", seen
+
+
+def test_capture_cannot_reach_the_real_robot_gateway(stack):
+    pytest.skip("robot-gateway needs sim-robot to listen on the robot network: `pbdcell sim-robot` binds "
+                "127.0.0.1 only (no --bind yet); stand-ins cover the robot segment above")
