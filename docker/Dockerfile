@@ -2,24 +2,32 @@
 # target running `pbdcell router` for sites where the official eclipse/zenoh image cannot
 # be pulled. Online: `docker compose build` as is (python:3.11-slim, wheels from PyPI).
 # Offline: docker/build-images.sh passes BASE_IMAGE=pbdcell-base:bookworm (debootstrap)
-# and fills docker/wheelhouse/, which is then installed with --no-index.
+# and fills docker/wheelhouse/ with the dependencies' wheels, installed with --no-index.
+# Dependencies and the project are separate layers, so a code change rebuilds only the latter.
 ARG BASE_IMAGE=python:3.11-slim
 
-FROM ${BASE_IMAGE} AS build
+FROM ${BASE_IMAGE} AS deps
 ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1
 COPY docker/wheelhouse/ /build/wheels/
 COPY pyproject.toml setup.py README.md /build/src/
-COPY src/ /build/src/src/
-COPY services/ /build/src/services/
 RUN python3 -m venv /opt/pbdcell \
  && if ls /build/wheels/*.whl >/dev/null 2>&1; then \
-        /opt/pbdcell/bin/pip install --no-index --find-links /build/wheels pbdcell; \
+        /opt/pbdcell/bin/pip install --no-index --find-links /build/wheels /build/wheels/*.whl; \
     else \
-        /opt/pbdcell/bin/pip install /build/src; \
+        mkdir -p /build/src/src /build/src/services \
+        && for s in capture tracker calibrator planner robot-gateway ui; do mkdir -p /build/src/services/$s; done \
+        && /opt/pbdcell/bin/pip install /build/src && /opt/pbdcell/bin/pip uninstall --yes pbdcell; \
     fi \
- && /opt/pbdcell/bin/pip uninstall --yes pip \
- && find /opt/pbdcell -name '__pycache__' -type d -prune -exec rm -rf {} + \
  && /opt/pbdcell/bin/python -m compileall -q /opt/pbdcell/lib
+
+FROM deps AS project
+COPY src/ /build/src/src/
+COPY services/ /build/src/services/
+# Offline the build backend (setuptools) comes from the wheelhouse, already in the venv.
+RUN if ls /build/wheels/*.whl >/dev/null 2>&1; then isolation=--no-build-isolation; else isolation=; fi \
+ && /opt/pbdcell/bin/pip install --no-deps --no-index $isolation --prefix /build/project /build/src \
+    || /opt/pbdcell/bin/pip install --no-deps --prefix /build/project /build/src \
+ && /opt/pbdcell/bin/python -m compileall -q -d /opt/pbdcell /build/project/lib
 
 FROM ${BASE_IMAGE} AS app
 ENV PATH=/opt/pbdcell/bin:$PATH PYTHONUNBUFFERED=1 PYTHONDONTWRITEBYTECODE=1 \
@@ -30,7 +38,8 @@ RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/pbdcell --shel
  && mkdir -p /var/lib/pbdcell/calibrator /var/lib/pbdcell/planner /var/lib/pbdcell/robot-gateway \
              /var/lib/pbdcell/ui /var/lib/pbdcell/controller \
  && chown -R pbdcell:pbdcell /var/lib/pbdcell
-COPY --from=build /opt/pbdcell /opt/pbdcell
+COPY --from=deps /opt/pbdcell /opt/pbdcell
+COPY --from=project /build/project/ /opt/pbdcell/
 USER pbdcell
 WORKDIR /var/lib/pbdcell
 ENTRYPOINT ["pbdcell"]

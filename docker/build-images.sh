@@ -31,23 +31,26 @@ fi
     || { log "$PYTHON is not Python 3.11; the images run 3.11 (set PYTHON=...)"; exit 1; }
 
 mkdir -p "$WHEELS"
-rm -f "$WHEELS"/pbdcell-*.whl  # the project's own wheel is rebuilt every time; its dependencies are cached
-# Offline first (everything already in the wheelhouse), else fetch what is missing.
-if ! "$PYTHON" -m pip wheel --quiet --no-index --find-links "$WHEELS" --wheel-dir "$WHEELS" . 2>/dev/null; then
-    log "filling the wheelhouse from the package index"
-    "$PYTHON" -m pip download --quiet --only-binary=:all: --dest "$WHEELS" "setuptools>=68" wheel
-    "$PYTHON" -m pip wheel --quiet --find-links "$WHEELS" --wheel-dir "$WHEELS" .
-fi
-t2=$(seconds)
-
 # A small build context: the files git knows (tracked or new, not ignored) that the
-# Dockerfile copies, plus the wheelhouse; never .venv, var/ or caches.
+# Dockerfile copies, plus the wheels; never .venv, var/ or caches.
 context=$(mktemp -d)
 trap 'rm -rf "$context"' EXIT
 git ls-files -z --cached --others --exclude-standard -- pyproject.toml setup.py README.md src services docker/Dockerfile \
     docker/wheelhouse/README.md | xargs -0 -I{} cp --parents {} "$context/"
-# Only what the project needs: the wheels pip resolved for it, not every wheel ever cached.
-cp "$WHEELS"/*.whl "$context/docker/wheelhouse/"
+# Exactly the wheels this version needs (pip copies them from the cache, byte for byte, so
+# Docker's layer cache still hits), offline first, else fetching what is missing.
+into=$context/docker/wheelhouse
+wheels() { "$PYTHON" -m pip wheel --quiet --find-links "$WHEELS" --wheel-dir "$into" "$@" . \
+           && "$PYTHON" -m pip download --quiet --find-links "$WHEELS" --only-binary=:all: --dest "$into" "$@" \
+                  "setuptools>=68" wheel; }
+if ! wheels --no-index 2>/dev/null; then
+    log "filling the wheelhouse from the package index"
+    wheels
+fi
+rm -f "$into"/pbdcell-*.whl  # the project itself is built inside the image, in its own layer
+cp -n "$into"/*.whl "$WHEELS"/
+t2=$(seconds)
+
 for target in app router; do
     tag=$APP; [ $target = router ] && tag=$ROUTER
     log "docker build --target $target -t $tag (BASE_IMAGE=$BASE)"
