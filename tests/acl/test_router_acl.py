@@ -182,3 +182,19 @@ def test_health_probe_sees_its_own_token_only(secured_router):
         assert health(secured_router, "capture", "calibrator") == 1
         token.undeclare()
     assert wait_until(lambda: health(secured_router, "plant", "calibrator") == 1, 10.0)
+
+
+def test_health_probe_fails_cleanly_without_a_router_or_with_a_wildcard(secured_router):
+    from tests.conftest import free_port
+
+    env = {**secured_router.env("plant"), "PBD_ZENOH_CONNECT": f"tcp/127.0.0.1:{free_port()}"}
+    nobody = subprocess.run([sys.executable, "-m", "pbdcell", "health", "capture", "--timeout", "1"],
+                            env=env, capture_output=True, text=True)
+    assert nobody.returncode == 1 and "cannot reach the router" in nobody.stderr
+    with secured_router.open("tracker") as tracker:
+        token = tracker.liveliness().declare_token(f"pbd/{CELL}/health/tracker")
+        # `*` would match the tracker's token and call some other service healthy.
+        wildcard = subprocess.run([sys.executable, "-m", "pbdcell", "health", "*", "--timeout", "2"],
+                                  env=secured_router.env("plant"), capture_output=True, text=True)
+        assert wildcard.returncode == 1 and "not a service name" in wildcard.stderr
+        token.undeclare()
