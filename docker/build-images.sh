@@ -42,7 +42,10 @@ git ls-files -z --cached --others --exclude-standard -- pyproject.toml setup.py 
 into=$context/docker/wheelhouse
 wheels() { "$PYTHON" -m pip wheel --quiet --find-links "$WHEELS" --wheel-dir "$into" "$@" . \
            && "$PYTHON" -m pip download --quiet --find-links "$WHEELS" --only-binary=:all: --dest "$into" "$@" \
-                  "setuptools>=68" wheel; }
+                  "${build_requires[@]}"; }
+# The project's build backend, as pyproject.toml names it: offline, the image builds with it
+# from the wheelhouse (no build isolation).
+mapfile -t build_requires < <("$PYTHON" -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["build-system"]["requires"]))')
 if ! wheels --no-index 2>/dev/null; then
     log "filling the wheelhouse from the package index"
     wheels
@@ -54,7 +57,7 @@ t2=$(seconds)
 for target in app router; do
     tag=$APP; [ $target = router ] && tag=$ROUTER
     log "docker build --target $target -t $tag (BASE_IMAGE=$BASE)"
-    docker build --quiet --build-arg BASE_IMAGE="$BASE" --target "$target" -t "$tag" -f "$context/docker/Dockerfile" "$context" >/dev/null
+    docker build --quiet --force-rm --build-arg BASE_IMAGE="$BASE" --target "$target" -t "$tag" -f "$context/docker/Dockerfile" "$context" >/dev/null
 done
 t3=$(seconds)
 size() { docker image inspect -f '{{.Size}}' "$1" | awk '{printf "%.0f MB", $1 / 1e6}'; }
