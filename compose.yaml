@@ -130,12 +130,12 @@ services:
     <<: *app
     profiles: [""]
     command: ["sim-robot", "--bind", "0.0.0.0", "--ftp-port", "2121", "--tcp-port", "5151",
-              "--root", "/var/lib/pbdcell/controller"]
+              "--root", "/var/lib/pbdcell/controller", "--ftp-password-file", "/run/secrets/controller_ftp_password"]
     environment:
       <<: *bus
       PBD_ZENOH_USER: sim-robot
       PBD_ZENOH_PASSWORD_FILE: /run/secrets/sim-robot_password
-    secrets: [sim-robot_password]
+    secrets: [sim-robot_password, controller_ftp_password]
     volumes: [controller:/var/lib/pbdcell/controller]
     networks: [robot]
     healthcheck: { <<: *health, test: ["CMD", "pbdcell", "health", "sim-robot", "--timeout", "8", "-q"] }

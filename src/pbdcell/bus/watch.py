@@ -40,8 +40,6 @@ def main(argv: list[str]) -> int:
         return 1
     inbox: queue.Queue = queue.Queue(maxsize=10000)
     stop = threading.Event()
-    for signum in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(signum, lambda *_: stop.set())
 
     def on_sample(sample: zenoh.Sample) -> None:
         try:
@@ -49,7 +47,10 @@ def main(argv: list[str]) -> int:
         except queue.Full:
             pass
 
+    # Until the session is open (it waits for the router), a signal simply ends the process.
     with zenoh.open(bus.zenoh_config_object()) as session:
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(signum, lambda *_: stop.set())
         if args.health:
             key = cell_key(bus.cell_id, "health/*")
             sub = session.liveliness().declare_subscriber(key, on_sample, history=True)

@@ -91,7 +91,9 @@ class SimController:
 
     def __init__(self, root: str | Path, ftp_port: int = 0, tcp_port: int = 0,
                  limits: safety.Limits = safety.Limits(), time_scale: float = 0.0,
-                 min_move_s: float = 0.0, on_event=None):
+                 min_move_s: float = 0.0, on_event=None, *, host: str = HOST,
+                 ftp_user: str = FTP_USER, ftp_password: str = FTP_PASSWORD):
+        self.host, self._ftp_credentials = host, (ftp_user, ftp_password)
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
         self.limits = limits
@@ -140,21 +142,21 @@ class SimController:
     def start(self) -> "SimController":
         ftp_port, tcp_port = self._requested_ports
         try:
-            self._tcp = socket.create_server((HOST, tcp_port), reuse_port=False)
+            self._tcp = socket.create_server((self.host, tcp_port), reuse_port=False)
         except OSError as error:
-            raise SimControllerError(f"cannot listen on TCP {HOST}:{tcp_port}: {error}") from None
+            raise SimControllerError(f"cannot listen on TCP {self.host}:{tcp_port}: {error}") from None
         self._tcp.settimeout(0.1)
         self.tcp_port = self._tcp.getsockname()[1]
         authorizer = DummyAuthorizer()
-        authorizer.add_user(FTP_USER, FTP_PASSWORD, str(self.root), perm="elradfmw")
+        authorizer.add_user(*self._ftp_credentials, str(self.root), perm="elradfmw")
         handler = type("PlanPickup", (_PlanPickup,), {"controller": self, "authorizer": authorizer,
                                                       "banner": "pbdcell simulated C5G"})
         try:
             # An IOLoop of its own: several controllers may run in one process (tests, restarts).
-            self._ftp = FTPServer((HOST, ftp_port), handler, ioloop=IOLoop())
+            self._ftp = FTPServer((self.host, ftp_port), handler, ioloop=IOLoop())
         except OSError as error:
             self._tcp.close()
-            raise SimControllerError(f"cannot listen on FTP {HOST}:{ftp_port}: {error}") from None
+            raise SimControllerError(f"cannot listen on FTP {self.host}:{ftp_port}: {error}") from None
         self.ftp_port = self._ftp.address[1]
         for target in (self._serve_ftp, self._serve_tcp):
             thread = threading.Thread(target=target, daemon=True, name=f"sim-robot-{target.__name__}")
@@ -414,13 +416,18 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--root", default=None, help="the controller's UD: directory (default: a temporary one)")
     parser.add_argument("--trace-out", default=None, help="write the trace here on exit (.csv or .json)")
     parser.add_argument("--time-scale", type=float, default=1.0, help="1 = real time, 0 = as fast as possible")
+    parser.add_argument("--bind", default=HOST, help="address to listen on (0.0.0.0 in a container)")
+    parser.add_argument("--ftp-user", default=FTP_USER)
+    parser.add_argument("--ftp-password-file", help="file holding the FTP password (default password: pbd)")
     parser.add_argument("--no-bus", action="store_true", help="do not publish the tool path and pen trace on the bus")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s sim-robot %(message)s")
     logging.getLogger("pyftpdlib").setLevel(logging.WARNING)
     root = args.root or tempfile.mkdtemp(prefix="pbdcell-ud-")
+    password = Path(args.ftp_password_file).read_text().strip() if args.ftp_password_file else FTP_PASSWORD
     controller = SimController(root, args.ftp_port, args.tcp_port, time_scale=args.time_scale,
-                               on_event=lambda message: log.info("%s", json.dumps(message)))
+                               on_event=lambda message: log.info("%s", json.dumps(message)),
+                               host=args.bind, ftp_user=args.ftp_user, ftp_password=password)
     done = threading.Event()
     for signum in (signal.SIGTERM, signal.SIGINT):
         signal.signal(signum, lambda *_: done.set())
@@ -429,7 +436,7 @@ def main(argv: list[str]) -> int:
     except SimControllerError as error:
         print(f"pbdcell sim-robot: {error}", file=sys.stderr)
         return 1
-    print(f"sim-robot: FTP {HOST}:{controller.ftp_port} (user {FTP_USER}), TCP {HOST}:{controller.tcp_port}, "
+    print(f"sim-robot: FTP {args.bind}:{controller.ftp_port} (user {args.ftp_user}), TCP {args.bind}:{controller.tcp_port}, "
           f"root {root}", flush=True)
     if args.no_bus:
         done.wait()
