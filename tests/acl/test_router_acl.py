@@ -198,3 +198,16 @@ def test_health_probe_fails_cleanly_without_a_router_or_with_a_wildcard(secured_
                                   env=secured_router.env("plant"), capture_output=True, text=True)
         assert wildcard.returncode == 1 and "not a service name" in wildcard.stderr
         token.undeclare()
+
+
+def test_every_latched_topic_may_be_read_by_the_ui_and_the_plant():
+    """The router's read-latched rule lists exactly the contract's latched topics."""
+    import re
+
+    from pbdcell.bus.contract import TOPICS
+    from tests.conftest import REPO
+
+    config = (REPO / "docker" / "router" / "cell-router.json5").read_text()
+    rule = config[config.index('id: "read-latched"'):]
+    listed = set(re.findall(r'"(pbd/[^"]+)"', rule[:rule.index("}")]))
+    assert listed == {t.key.format(cell="*") for t in TOPICS.values() if t.latched}

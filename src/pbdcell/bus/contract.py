@@ -37,6 +37,8 @@ class Topic:
     publisher: str
     rate: str
     doc: str
+    # Latched: the publisher also answers a query on the key with its last message (late joiners).
+    latched: bool = False
 
     def key_for(self, cell_id: str) -> str:
         return self.key.format(cell=check_cell_id(cell_id))
@@ -252,26 +254,26 @@ TOPICS: dict[str, Topic] = {
                           "Every frame from Motive (or replay, or the in-process simulator), decoded."),
     "capture_status": Topic("pbd/{cell}/capture/status", CAPTURE_STATUS, "capture", "1 Hz", "Counters and connection."),
     "mocap_models": Topic("pbd/{cell}/capture/models", MOCAP_MODELS, "capture", "at start and when Motive's models change",
-                          "Latched: a query on the key returns the last definitions."),
+                          "Latched: a query on the key returns the last definitions.", latched=True),
     "tip_pose": Topic("pbd/{cell}/tracker/tip", TIP_POSE, "tracker", "mocap rate, frames that fit",
                       "The tip pose; frames where the pointer model does not fit are counted, not published."),
     "tracker_status": Topic("pbd/{cell}/tracker/status", TRACKER_STATUS, "tracker", "1 Hz", "Counters."),
     "user_frame": Topic("pbd/{cell}/calibrator/frame", USER_FRAME, "calibrator", "at start and on change",
-                        "Latched: a query on the key returns the frame in force."),
+                        "Latched: a query on the key returns the frame in force.", latched=True),
     "calibration_acquisition": Topic("pbd/{cell}/calibrator/acquisition", ACQUISITION, "calibrator", "2 Hz",
                                      "Live acquisition feedback for the guided X/Y-line procedure."),
     "recording": Topic("pbd/{cell}/planner/recording", RECORDING, "planner", "2 Hz", "Recording state."),
     "plan_announcements": Topic("pbd/{cell}/planner/plans", PLAN_ANNOUNCEMENT, "planner", "per plan",
-                                "Latched: the newest plan."),
+                                "Latched: the newest plan.", latched=True),
     "robot_state": Topic("pbd/{cell}/robot-gateway/state", ROBOT_STATE, "robot-gateway", "on change and 2 Hz",
-                         "Latched: connected, program loaded, executing move k of n, done, halted, error."),
+                         "Latched: connected, program loaded, executing move k of n, done, halted, error.", latched=True),
     "robot_tcp": Topic("pbd/{cell}/sim-robot/tcp", ROBOT_TCP, "sim-robot", "per executed move",
                        "The simulated controller's tool position."),
     "pen_trace": Topic("pbd/{cell}/sim-robot/pen_trace", PEN_TRACE, "sim-robot", "at the end of a run",
-                       "Latched: the 'felt-pen' trace of the last run."),
+                       "Latched: the 'felt-pen' trace of the last run.", latched=True),
     "sim_truth": Topic("pbd/{cell}/sim/truth", SIM_TRUTH, "sim", "mocap rate", "Ground truth per frame."),
     "sim_scenario": Topic("pbd/{cell}/sim/scenario", SIM_SCENARIO, "sim", "at each scenario start",
-                          "Ground truth of the scenario now playing."),
+                          "Ground truth of the scenario now playing.", latched=True),
 }
 
 # Services that declare a liveliness token at pbd/<cell>/health/<service>.
@@ -306,8 +308,9 @@ def render_markdown() -> str:
         "|---|---|---|---|---|",
     ]
     for topic in TOPICS.values():
+        rate = topic.rate + (", latched" if topic.latched else "")
         out.append(f"| `{topic.key.replace('{cell}', '<cell>')}` | `{topic.schema.name}` v{topic.schema.version} "
-                   f"| {topic.publisher} | {topic.rate} | {topic.doc} |")
+                   f"| {topic.publisher} | {rate} | {topic.doc} |")
     out += ["", "## Schemas", ""]
     for schema in (*{t.schema.name: t.schema for t in TOPICS.values()}.values(), COMMAND, REPLY):
         out += [f"### `{schema.name}` v{schema.version}", "", schema.doc, "", "| field | type | what |", "|---|---|---|"]
