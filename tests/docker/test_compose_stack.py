@@ -304,11 +304,33 @@ def test_swapping_the_planner_for_another_container_on_the_same_topics(stack, im
 
 # --- parts that need services still being written ----------------------------------------
 
-def test_full_cycle_unattended_and_the_ui_reports_the_trace_with_its_form_error(stack):
-    if not (service_exists("pbdcell_ui.main") and service_exists("pbdcell_robot_gateway.main")):
-        pytest.skip("the UI or robot-gateway service does not exist yet")
-    pytest.skip("not written yet: needs sim-robot to listen on the robot network (`pbdcell sim-robot` binds "
-                "127.0.0.1 only, no --bind yet), then robot-gateway + sim-robot in the stack and the UI's trace API")
+def test_full_cycle_unattended_and_the_ui_reports_the_trace(stack, ui_session):
+    """`pbdcell autopilot` (the operator, as user `ui`) runs calibrate, teach, plan and weld on the containers."""
+    from pbdcell.autopilot import Autopilot
+
+    stack.up("sim-robot", "robot-gateway", "ui")
+    pilot = Autopilot(ui_session, CELL, operator="tester")
+    try:
+        stack.compose("stop", "sim", timeout_s=60)  # the virtual operator starts over with a calibration
+        stack.compose("restart", "capture", timeout_s=60)
+        stack.compose("start", "sim", timeout_s=60)
+        result = pilot.cycle(timeout_s=300)
+    finally:
+        pilot.close()
+    run = result["run"]
+    assert run["state"] == "done" and run["executed"] == run["count"] == result["plan"]["moves"], run
+    assert result["calibration"]["origin_error_mm"] < 0.5
+    # The robot welds in its own user frame: the trace against the true seam is the cell's form error.
+    assert run["form_error"]["median_mm"] < 0.3 and run["form_error"]["max_mm"] < 1.0, run["form_error"]
+    port = stack.compose("port", "ui", "8080").stdout.strip().rsplit(":", 1)[1]
+
+    def latest() -> dict:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/state", timeout=10) as response:
+            return json.loads(response.read())["latest"]
+
+    wait_until(lambda: (latest().get("robot_state") or {}).get("state") == "done", 60, "the UI to see the run done")
+    trace = latest()["pen_trace"]
+    assert trace["moves"] == run["count"] and len(trace["points_mm"]) == run["pen_trace_points"]
 
 
 @pytest.mark.skipif(not service_exists("pbdcell_ui.main"), reason="the UI service (pbdcell_ui) does not exist yet")
@@ -330,6 +352,10 @@ def test_the_ui_serves_the_plant_side_sees_the_cell_and_capture_cannot_reach_it(
     assert seen["ui:8080"] == "no-name" and seen[f"{ui_ip}:8080"] != "open", seen
 
 
-def test_capture_cannot_reach_the_real_robot_gateway(stack):
-    pytest.skip("robot-gateway needs sim-robot to listen on the robot network: `pbdcell sim-robot` binds "
-                "127.0.0.1 only (no --bind yet); stand-ins cover the robot segment above")
+def test_capture_cannot_reach_the_robot_side(stack):
+    """The robot segment: robot-gateway reaches the controller; capture cannot, by name or by address."""
+    stack.up("sim-robot", "robot-gateway")
+    controller_ip = next(iter(stack.inspect("sim-robot")["NetworkSettings"]["Networks"].values()))["IPAddress"]
+    assert probe(stack, "robot-gateway", "sim-robot:5151")["sim-robot:5151"] == "open"
+    seen = probe(stack, "capture", "sim-robot:5151", f"{controller_ip}:5151")
+    assert seen["sim-robot:5151"] == "no-name" and seen[f"{controller_ip}:5151"] != "open", seen
