@@ -6,7 +6,10 @@ of the datagram to this subscriber's receive time, same host clock) and losses, 
 120 Hz and at 1 kHz. The figure to beat: p99 under 2 ms at 120 Hz, and 1 kHz sustained
 for 60 s with no frame lost.
 
-    .venv/bin/python bench/tip_latency.py [--seconds-120 20] [--seconds-1k 60]
+    .venv/bin/python bench/tip_latency.py [--seconds-120 20] [--seconds-1k 60] [--zenohd PATH]
+
+With `--zenohd` (the official router, e.g. from `cargo install zenohd --version 1.10.2`)
+each rate runs twice, through `pbdcell router` and through zenohd, side by side.
 """
 from __future__ import annotations
 
@@ -35,7 +38,7 @@ def free_port(kind=socket.SOCK_STREAM) -> int:
         return s.getsockname()[1]
 
 
-def run(rate_hz: float, seconds: float) -> dict:
+def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
     router_port, natnet_port = free_port(), free_port(socket.SOCK_DGRAM)
     endpoint = f"tcp/127.0.0.1:{router_port}"
     env = {**os.environ, "PBD_CELL_ID": "bench", "PBD_ZENOH_CONNECT": endpoint}
@@ -48,7 +51,12 @@ def run(rate_hz: float, seconds: float) -> dict:
                                       stderr=subprocess.STDOUT))
         return procs[-1]
 
-    start("router", "--listen", endpoint)
+    if zenohd:
+        log = open(os.path.join(logs, "zenohd.log"), "wb")
+        procs.append(subprocess.Popen([zenohd, "-l", endpoint, "--no-multicast-scouting"], stdout=log,
+                                      stderr=subprocess.STDOUT))
+    else:
+        start("router", "--listen", endpoint)
     time.sleep(1.0)
     frames_seq, tips_seq, latencies_ns, frame_latencies_ns, statuses = [], [], [], [], []
     lock = threading.Lock()
@@ -97,7 +105,7 @@ def run(rate_hz: float, seconds: float) -> dict:
     steady = latency_ms[warm:]
     tracker = statuses[-1] if statuses else {}
     return {
-        "rate_hz": rate_hz, "frames_published": len(frames_seq_), "tips_received": len(tips_seq_),
+        "router": "zenohd" if zenohd else "pbdcell router", "rate_hz": rate_hz, "frames_published": len(frames_seq_), "tips_received": len(tips_seq_),
         "frames_missing_on_bus": (frames_seq_[-1] - frames_seq_[0] + 1 - len(frames_seq_)) if frames_seq_ else None,
         "tips_missing_on_bus": (tips_seq_[-1] - tips_seq_[0] + 1 - len(tips_seq_)) if tips_seq_ else None,
         "tracker_frames": tracker.get("frames"), "tracker_rejected": tracker.get("rejected"),
@@ -110,7 +118,7 @@ def run(rate_hz: float, seconds: float) -> dict:
 
 
 def report(result: dict) -> None:
-    print(f"{result['rate_hz']:.0f} Hz: {result['samples']} tips; latency p50 {result['p50_ms']:.3f} ms, "
+    print(f"{result['rate_hz']:.0f} Hz via {result['router']}: {result['samples']} tips; latency p50 {result['p50_ms']:.3f} ms, "
           f"p90 {result['p90_ms']:.3f}, p99 {result['p99_ms']:.3f}, max {result['max_ms']:.3f}; "
           f"p99 / {TARGET_P99_MS} ms target = {result['p99_ms'] / TARGET_P99_MS:.2f}")
     print(f"   of which capture stage (datagram -> frame on the bus): p50 {result['frame_p50_ms']:.3f} ms, "
@@ -124,10 +132,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seconds-120", type=float, default=20.0)
     parser.add_argument("--seconds-1k", type=float, default=60.0)
+    parser.add_argument("--zenohd", help="path of a zenohd binary to compare with")
     args = parser.parse_args()
     for rate, seconds in ((120.0, args.seconds_120), (1000.0, args.seconds_1k)):
         if seconds > 0:
             report(run(rate, seconds))
+            if args.zenohd:
+                report(run(rate, seconds, args.zenohd))
 
 
 if __name__ == "__main__":
