@@ -79,8 +79,12 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
         statuses.append(TRACKER_STATUS.decode(sample.payload.to_bytes()))
 
     session = zenoh.open(BusConfig(cell_id="bench", connect=(endpoint,)).zenoh_config_object())
-    subs = [session.declare_subscriber(TOPICS[name].key_for("bench"), handler)
-            for name, handler in (("mocap_frames", on_frame), ("tip_pose", on_tip), ("tracker_status", on_status))]
+    # The subscriber takes each sample on Zenoh's own receive thread (no hand-off to a Python thread
+    # of its own), so the figure is the cell's latency, not this process's thread scheduling.
+    subs = [session.declare_subscriber(TOPICS[name].key_for("bench"),
+                                       zenoh.handlers.Callback(handler, indirect=not direct))
+            for name, handler, direct in (("mocap_frames", on_frame, True), ("tip_pose", on_tip, True),
+                                          ("tracker_status", on_status, False))]
     start("tracker")
     start("capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1", "--interface", "127.0.0.1",
           "--command-port", str(natnet_port))
