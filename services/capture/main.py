@@ -22,6 +22,7 @@ from pbdcell.errors import PbdError
 from pbdcell import natnet
 from pbdcell.mocap import mocap_frame_message
 from pbdcell.natnet import client_protocol as proto
+from pbdcell.natnet import pcap
 from pbdcell_capture import sockets
 
 
@@ -55,15 +56,12 @@ class Recorder:
     """Every datagram from Motive appended to a pcap file, so a session can be replayed later."""
 
     def __init__(self, path: str) -> None:
-        from pbdcell.natnet import pcap
-
-        self._pcap = pcap
         self._file = open(path, "wb")
         self._file.write(pcap.pcap_header())
         self._count = 0
 
     def add(self, data: bytes, sender: tuple[str, int], local: tuple[str, int]) -> None:
-        self._file.write(self._pcap.pcap_record((time.time(), sender, local, data), self._count))
+        self._file.write(pcap.pcap_record((time.time(), sender, local, data), self._count))
         self._count += 1
 
     def flush(self) -> None:
@@ -182,8 +180,6 @@ def run_natnet(svc: Service, settings: CaptureSettings, client: proto.NatNetClie
 
 
 def run_replay(svc: Service, settings: CaptureSettings, client: proto.NatNetClient, out: Publishing) -> None:
-    from pbdcell.natnet import pcap
-
     datagrams = [d for d in pcap.read_udp_datagrams(Path(settings.replay_file).read_bytes())
                  if d.src[1] in (settings.command_port, settings.data_port)]
     if not datagrams:

@@ -19,8 +19,8 @@ import threading
 from dataclasses import dataclass
 
 from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
-from pbdcell.bus.contract import PLAN_ANNOUNCEMENT, RECORDING, TOPICS, USER_FRAME
-from pbdcell.bus.service import running
+from pbdcell.bus.contract import PLAN_ANNOUNCEMENT, RECORDING, TOPICS
+from pbdcell.bus.service import latched, running
 from pbdcell.errors import PbdError
 from pbdcell.planning import PlannerSettings, SeamCommand, plan_demonstration, validate_plan
 from pbdcell.storage.demonstrations import DemonstrationStore
@@ -186,9 +186,9 @@ def main(argv: list[str]) -> int:
         for name, handler in planner.commands().items():
             svc.command(name, handler)
         svc.subscribe(TOPICS["user_frame"], planner.recorder.on_frame)
-        for reply in svc.session.get(svc.key(TOPICS["user_frame"]), timeout=2.0):  # the frame already in force
-            if reply.ok is not None:
-                planner.recorder.on_frame(USER_FRAME.decode(reply.ok.payload.to_bytes()))
+        in_force = latched(svc.session, svc.cell_id, TOPICS["user_frame"])
+        if in_force is not None:
+            planner.recorder.on_frame(in_force)
         svc.subscribe(TOPICS["tip_pose"], planner.recorder.on_tip, inline=True)
         svc.every(settings.commit_period_s, planner.recorder.flush)
         svc.every(0.5, lambda: recording.send(planner.recorder.status()))

@@ -20,8 +20,8 @@ import zenoh
 
 from pbdcell import seams
 from pbdcell.bus.config import ConfigError, load_bus_config
-from pbdcell.bus.contract import PEN_TRACE, ROBOT_STATE, SIM_SCENARIO, SIM_TRUTH, TOPICS
-from pbdcell.bus.service import request
+from pbdcell.bus.contract import SIM_SCENARIO, SIM_TRUTH, TOPICS
+from pbdcell.bus.service import latched, request
 from pbdcell.errors import PbdError
 from pbdcell.form_error import displacement_stats, path_form_error, planned_seam_paths
 
@@ -149,7 +149,7 @@ class Autopilot:
                "count": state["count"], "reason": state["reason"]}
         if state["state"] == "done":
             time.sleep(0.3)
-            trace = _latched(self.session, TOPICS["pen_trace"].key_for(self.cell_id), PEN_TRACE)
+            trace = latched(self.session, self.cell_id, TOPICS["pen_trace"])
             if trace and trace["points_mm"]:
                 points = np.array(trace["points_mm"])
                 distances = np.min([path.distance_to(points) for path in true_paths], axis=0)
@@ -161,13 +161,6 @@ class Autopilot:
 def _true_path(seam: dict):
     builders = {"s_seam": seams.s_seam, "straight_seam": seams.straight_seam}
     return builders[seam["kind"]](**seam["params"])
-
-
-def _latched(session: zenoh.Session, key: str, schema) -> dict | None:
-    for reply in session.get(key, timeout=2.0):
-        if reply.ok is not None:
-            return schema.decode(reply.ok.payload.to_bytes())
-    return None
 
 
 def main(argv: list[str]) -> int:

@@ -218,6 +218,14 @@ class Service:
                 declared.undeclare()
 
 
+def latched(session: zenoh.Session, cell_id: str, topic: Topic, *, timeout_s: float = 2.0) -> dict | None:
+    """The last message of a latched topic (its publisher answers a query on the key), or None."""
+    for reply in session.get(topic.key_for(cell_id), timeout=timeout_s):
+        if reply.ok is not None:
+            return topic.schema.decode(reply.ok.payload.to_bytes())
+    return None
+
+
 def _brief(args: dict) -> dict:
     """Command arguments for the log: long lists (traces) shortened to their length."""
     return {k: (f"<{len(v)} items>" if isinstance(v, list) and len(v) > 8 else v) for k, v in args.items()}
