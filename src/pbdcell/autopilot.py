@@ -148,7 +148,7 @@ class Autopilot:
         run = {"run_id": loaded["run_id"], "state": state["state"], "executed": state["executed"],
                "count": state["count"], "reason": state["reason"]}
         if state["state"] == "done":
-            time.sleep(0.3)
+            # The simulated controller publishes the run's trace before it reports "done".
             trace = latched(self.session, self.cell_id, TOPICS["pen_trace"])
             if trace and trace["points_mm"]:
                 points = np.array(trace["points_mm"])

@@ -270,7 +270,8 @@ TOPICS: dict[str, Topic] = {
     "robot_tcp": Topic("pbd/{cell}/sim-robot/tcp", ROBOT_TCP, "sim-robot", "per executed move",
                        "The simulated controller's tool position."),
     "pen_trace": Topic("pbd/{cell}/sim-robot/pen_trace", PEN_TRACE, "sim-robot", "at the end of a run",
-                       "Latched: the 'felt-pen' trace of the last run.", latched=True),
+                       "Latched: the 'felt-pen' trace of the last run, published before the controller reports "
+                       "the run's end.", latched=True),
     "sim_truth": Topic("pbd/{cell}/sim/truth", SIM_TRUTH, "sim", "mocap rate", "Ground truth per frame."),
     "sim_scenario": Topic("pbd/{cell}/sim/scenario", SIM_SCENARIO, "sim", "at each scenario start",
                           "Ground truth of the scenario now playing.", latched=True),

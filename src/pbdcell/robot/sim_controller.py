@@ -299,8 +299,8 @@ class SimController:
                 if self._stopping.is_set():
                     return
                 if path.with_suffix(STOP_SUFFIX).exists():
-                    write(records.Halted(last_executed=self.last_executed, code=records.CODE_STOPPED))
                     self._emit("halted", mode="ftp", reason="stopped by command", last_executed=self.last_executed)
+                    write(records.Halted(last_executed=self.last_executed, code=records.CODE_STOPPED))
                     return
                 write(records.Ack(seq=move.seq))
                 self._emit("executing", mode="ftp", seq=move.seq, count=header.count)
@@ -312,8 +312,10 @@ class SimController:
                     return
                 write(records.Progress(seq=move.seq))
                 self._emit("executed", mode="ftp", seq=move.seq, count=header.count)
-            write(records.Done(count=header.count))
+            # Listeners first (sim-robot publishes the pen trace), then the status file: whoever reads
+            # "done" from the controller then also finds the run's trace on the bus, as in socket mode.
             self._emit("done", mode="ftp", count=header.count)
+            write(records.Done(count=header.count))
 
     # ---- socket mode ------------------------------------------------------------------
     def _serve_tcp(self) -> None:
