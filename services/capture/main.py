@@ -168,10 +168,10 @@ def run_natnet(svc: Service, settings: CaptureSettings, client: proto.NatNetClie
             ready, _, _ = select.select(listening, [], [], 0.1)
             for sock in ready:
                 local = sock.getsockname()
-                for data, sender in sockets.drain(sock):
+                for data, sender, receive_time_ns in sockets.drain(sock):
                     if recorder:
                         recorder.add(data, sender, local)
-                    out.handle(client.receive(data), time.time_ns())
+                    out.handle(client.receive(data), receive_time_ns)
     finally:
         for sock in listening:
             sock.close()

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import socket
 import struct
+import time
 
 MAX_DATAGRAM = 65535
 
@@ -29,12 +30,14 @@ def multicast_socket(group: str, port: int, interface: str = "0.0.0.0") -> socke
     return sock
 
 
-def drain(sock: socket.socket) -> list[tuple[bytes, tuple[str, int]]]:
-    """Every datagram waiting on a non-blocking socket, with its sender."""
+def drain(sock: socket.socket) -> list[tuple[bytes, tuple[str, int], int]]:
+    """Every datagram waiting on a non-blocking socket, with its sender and its receive time
+    (wall clock, ns), read as it leaves the socket: latency is counted from there."""
     out = []
     while True:
         try:
-            out.append(sock.recvfrom(MAX_DATAGRAM))
+            data, sender = sock.recvfrom(MAX_DATAGRAM)
+            out.append((data, sender, time.time_ns()))
         except BlockingIOError:
             return out
         except ConnectionRefusedError:  # ICMP port unreachable from a server not yet up

@@ -16,6 +16,7 @@ bounded queue, so a slow handler never blocks Zenoh's receive path.
 from __future__ import annotations
 
 import contextlib
+import gc
 import queue
 import signal
 import threading
@@ -192,6 +193,10 @@ class Service:
     def ready(self) -> None:
         """Declare the liveliness token: the service is up, with all its topics and commands declared."""
         if self._token is None:
+            # What exists now (modules, models, settings) lives as long as the process: out of the
+            # collector's reach, a full collection takes microseconds instead of ~10 ms on a frame's path.
+            gc.collect()
+            gc.freeze()
             self._token = self.session.liveliness().declare_token(health_key(self.cell_id, self.name))
             self.log.info("ready")
 
