@@ -3,8 +3,11 @@
 Each directory under services/ is installed as its own top-level package
 (`services/robot-gateway` -> `pbdcell_robot_gateway`), so a service imports only
 the library, never another service.
+
+The NatNet frame decoder has a C extension (pbdcell.natnet._frame_fast). It is optional:
+without a C compiler the build skips it and pbdcell runs on the pure-Python decoder.
 """
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 SERVICE_DIRS = ["capture", "tracker", "calibrator", "planner", "robot-gateway", "ui"]
 
@@ -15,4 +18,6 @@ for directory in SERVICE_DIRS:
     package_dir[package] = f"services/{directory}"
     packages.append(package)
 
-setup(packages=packages, package_dir=package_dir)
+frame_fast = Extension("pbdcell.natnet._frame_fast", ["src/pbdcell/natnet/_frame_fast.c"], optional=True)
+
+setup(packages=packages, package_dir=package_dir, ext_modules=[frame_fast])

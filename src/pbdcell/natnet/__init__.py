@@ -6,6 +6,7 @@
 
 Versions 2.5 to 4.x. Message dicts are documented in docs/natnet-codec.md. Errors:
 NatNetError (a PbdError). The pcap/pcapng reader and writer are in pbdcell.natnet.pcap.
+FRAME_DECODER: "compiled" (the C extension) or "pure" (no compiler, or PBDCELL_NATNET_PURE=1).
 """
 from .codec import decode, encode, peek_message_id
 from .errors import NatNetError
@@ -14,6 +15,7 @@ from .frame import (
     MARKER_MODEL_SOLVED, MARKER_OCCLUDED, MARKER_POINT_CLOUD_SOLVED, MARKER_UNLABELED,
     RIGID_BODY_TRACKING_VALID, marker_flags,
 )
+from .frame_decode import FRAME_DECODER
 from .messages import (
     DEFAULT_COMMAND_PORT, DEFAULT_DATA_PORT, DEFAULT_MULTICAST_ADDRESS, MESSAGE_IDS, MESSAGE_NAMES,
     NAT_CONNECT, NAT_DISCONNECT, NAT_DISCONNECTBYTIMEOUT, NAT_DISCOVERY, NAT_ECHOREQUEST,
@@ -25,6 +27,7 @@ from .versions import parse_version
 
 __all__ = [
     "decode", "encode", "peek_message_id", "parse_version", "marker_flags", "NatNetError",
+    "FRAME_DECODER",
     "MARKER_OCCLUDED", "MARKER_POINT_CLOUD_SOLVED", "MARKER_MODEL_SOLVED", "MARKER_HAS_MODEL",
     "MARKER_UNLABELED", "MARKER_ACTIVE", "RIGID_BODY_TRACKING_VALID", "FRAME_RECORDING",
     "FRAME_TRACKED_MODELS_CHANGED",

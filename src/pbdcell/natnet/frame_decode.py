@@ -1,11 +1,18 @@
 """NAT_FRAMEOFDATA payload to plain data (the layout is described in frame.py).
 
-Hot path of the whole capture chain: records are read with precompiled structs and
-iter_unpack, counts are checked inline (`if n < 0 or size * n > end - off`) and
-check_count is called only to raise, so no error message is built per record.
+Hot path of the whole capture chain. Two decoders give the very same dicts:
+  - decode_frame_pure (below): records are read with precompiled structs and iter_unpack,
+    counts are checked inline (`if n < 0 or size * n > end - off`) and check_count is
+    called only to raise, so no error message is built per record;
+  - the compiled one (_frame_fast.c), used by decode_frame when it imported. It returns
+    None on anything irregular, and decode_frame then runs the pure decoder, so every
+    error message and odd case (`section_sizes`) comes from one place.
+PBDCELL_NATNET_PURE=1 in the environment (read at import) forces the pure decoder;
+FRAME_DECODER says which one decode_frame uses ("compiled" or "pure").
 """
 from __future__ import annotations
 
+import os
 import struct
 from functools import lru_cache
 from struct import Struct
@@ -173,7 +180,7 @@ def _assets(data, mv, off, end, n):
     return assets, off
 
 
-def decode_frame(data: bytes, off: int, end: int, lay: Layout) -> dict:
+def decode_frame_pure(data: bytes, off: int, end: int, lay: Layout) -> dict:
     """Decode the FRAMEOFDATA payload data[off:end] (data: bytes); struct.error means truncated.
 
     Sections are contiguous, so the offsets where they open (`opens`) are all it takes to
@@ -285,3 +292,54 @@ def _sized_sections(lay: Layout) -> tuple[str, ...]:
 
 
 _NO_SUFFIX = {**dict.fromkeys(SUFFIX_FIELDS), "recording": None, "tracked_models_changed": None}
+
+
+# ---------------------------------------------------------------- the compiled decoder
+
+def layout_flags(lay: Layout) -> int:
+    """The Layout as the flag bits _frame_fast.decode_frame reads (the version table stays in
+    versions.py; the bit values are the C module's own constants)."""
+    fast = _frame_fast
+    timestamp = {None: 0, "f": fast.TIMESTAMP_F32, "d": fast.TIMESTAMP_F64}[lay.timestamp]
+    return timestamp | sum(bit for wanted, bit in (
+        (lay.rigid_body_markers, fast.RIGID_BODY_MARKERS),
+        (lay.rigid_body_params, fast.RIGID_BODY_PARAMS),
+        (lay.labeled_marker_params, fast.LABELED_MARKER_PARAMS),
+        (lay.labeled_marker_residual, fast.LABELED_MARKER_RESIDUAL),
+        (lay.force_plates, fast.FORCE_PLATES),
+        (lay.devices, fast.DEVICES),
+        (lay.assets, fast.ASSETS),
+        (lay.section_sizes, fast.SECTION_SIZES),
+        (lay.latency, fast.LATENCY),
+        (lay.camera_timestamps, fast.CAMERA_TIMESTAMPS),
+        (lay.precision_timestamp, fast.PRECISION_TIMESTAMP),
+        (lay.frame_params, fast.FRAME_PARAMS),
+    ) if wanted)
+
+
+def _decode_frame_compiled(data: bytes, off: int, end: int, lay: Layout) -> dict:
+    """The compiled decoder, or the pure one wherever the compiled one declines (None)."""
+    flags = _FLAGS.get(lay)
+    if flags is None:
+        flags = layout_flags(lay)
+        if len(_FLAGS) < 64:  # Layouts are cached per version: a handful at most
+            _FLAGS[lay] = flags
+    frame = _decode_fast(data, off, end, flags)
+    if frame is None:
+        return decode_frame_pure(data, off, end, lay)
+    return frame
+
+
+_FLAGS: dict[Layout, int] = {}
+FORCED_PURE = os.environ.get("PBDCELL_NATNET_PURE", "") not in ("", "0")
+try:
+    from . import _frame_fast
+except ImportError:  # no C compiler when installed: the pure decoder does it all
+    _frame_fast = None
+if _frame_fast is not None and not FORCED_PURE:
+    _decode_fast = _frame_fast.decode_frame
+    decode_frame = _decode_frame_compiled
+    FRAME_DECODER = "compiled"
+else:
+    decode_frame = decode_frame_pure
+    FRAME_DECODER = "pure"
