@@ -12,7 +12,7 @@ from pbdcell.planning import validate_plan
 from pbdcell.bus.service import request
 from tests.cell.test_mocap_pipeline import udp_port_pair
 from tests.conftest import free_port
-from tests.services.test_calibrator_service import wait_alive
+from tests.services.liveliness import wait_alive
 
 
 def test_calibrate_teach_plan_and_weld_an_s_seam(processes, bus_session, tmp_path):

@@ -1,14 +1,13 @@
 """The calibrator service on a real router: commands, durable storage, the latched frame."""
 import signal
-import time
 
 import numpy as np
 import pytest
-import zenoh
 
-from pbdcell.bus.contract import TOPICS, USER_FRAME, health_key
+from pbdcell.bus.contract import TOPICS, USER_FRAME
 from pbdcell.bus.service import request
 from pbdcell.calibration.montecarlo import SyntheticTest, synthetic_trial
+from tests.services.liveliness import wait_alive, wait_gone
 
 
 def traces(seed: int):
@@ -16,15 +15,6 @@ def traces(seed: int):
     trial = synthetic_trial(config, np.random.default_rng(seed))
     stamp = lambda points: np.column_stack([np.arange(len(points)) / 120.0, points]).tolist()
     return trial, stamp(trial.x_line), stamp(trial.y_line)
-
-
-def wait_alive(session, service: str, timeout_s: float = 15.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if list(session.liveliness().get(health_key("test", service), timeout=1.0)):
-            return
-        time.sleep(0.1)
-    raise TimeoutError(f"{service} never came up")
 
 
 def latched_frame(session) -> dict | None:
@@ -60,6 +50,7 @@ def test_calibrations_are_stored_published_and_survive_a_crash(processes, bus_se
 
     proc.send_signal(signal.SIGKILL)  # a crash, not a clean stop
     proc.wait(10)
+    wait_gone(bus_session, "calibrator")
     start_calibrator(processes, db)
     wait_alive(bus_session, "calibrator")
     history = request(bus_session, "test", "calibrator", "history")["result"]

@@ -5,7 +5,7 @@ import time
 from pbdcell.bus.contract import RECORDING
 from pbdcell.bus.service import request
 from tests.cell.busprobe import Collector
-from tests.services.test_calibrator_service import wait_alive
+from tests.services.liveliness import wait_alive, wait_gone
 
 
 def ok(reply):
@@ -31,6 +31,7 @@ def test_a_crash_mid_demonstration_loses_nothing_acknowledged(processes, bus_ses
         acknowledged = statuses[-1]["samples_stored"]
         planner.send_signal(signal.SIGKILL)
         planner.wait(10)
+        wait_gone(bus_session, "planner")
     finally:
         probe.close()
     assert acknowledged > 200

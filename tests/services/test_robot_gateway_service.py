@@ -12,7 +12,7 @@ from pbdcell.form_error import planned_seam_paths
 from pbdcell.planning.synthetic import DemoScript, render
 from pbdcell.storage.demonstrations import DemonstrationStore
 from tests.conftest import free_port
-from tests.services.test_calibrator_service import wait_alive
+from tests.services.liveliness import wait_alive
 
 
 def stored_demonstration(db_path) -> str:
