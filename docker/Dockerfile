@@ -21,12 +21,20 @@ RUN python3 -m venv /opt/pbdcell \
  && /opt/pbdcell/bin/python -m compileall -q /opt/pbdcell/lib
 
 FROM deps AS project
+COPY docker/project/ /build/project-wheel/
+COPY MANIFEST.in /build/src/
 COPY src/ /build/src/src/
 COPY services/ /build/src/services/
+# Offline: the project's wheel built by build-images.sh (its C extension compiled on the build
+# host; the image has no compiler). Online: built here, pure Python where no compiler is found.
 # Offline the build backend (setuptools) comes from the wheelhouse, already in the venv.
-RUN if ls /build/wheels/*.whl >/dev/null 2>&1; then isolation=--no-build-isolation; else isolation=; fi \
- && /opt/pbdcell/bin/pip install --no-deps --no-index $isolation --prefix /build/project /build/src \
-    || /opt/pbdcell/bin/pip install --no-deps --prefix /build/project /build/src \
+RUN if ls /build/project-wheel/pbdcell-*.whl >/dev/null 2>&1; then \
+        /opt/pbdcell/bin/pip install --no-deps --no-index --prefix /build/project /build/project-wheel/pbdcell-*.whl; \
+    else \
+        if ls /build/wheels/*.whl >/dev/null 2>&1; then isolation=--no-build-isolation; else isolation=; fi \
+        && { /opt/pbdcell/bin/pip install --no-deps --no-index $isolation --prefix /build/project /build/src \
+             || /opt/pbdcell/bin/pip install --no-deps --prefix /build/project /build/src; }; \
+    fi \
  && /opt/pbdcell/bin/python -m compileall -q -d /opt/pbdcell /build/project/lib
 
 FROM ${BASE_IMAGE} AS app

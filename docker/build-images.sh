@@ -35,8 +35,8 @@ mkdir -p "$WHEELS"
 # Dockerfile copies, plus the wheels; never .venv, var/ or caches.
 context=$(mktemp -d)
 trap 'rm -rf "$context"' EXIT
-git ls-files -z --cached --others --exclude-standard -- pyproject.toml setup.py README.md src services docker/Dockerfile \
-    docker/wheelhouse/README.md | xargs -0 -I{} cp --parents {} "$context/"
+git ls-files -z --cached --others --exclude-standard -- pyproject.toml setup.py MANIFEST.in README.md src services \
+    docker/Dockerfile docker/wheelhouse/README.md docker/project/README.md | xargs -0 -I{} cp --parents {} "$context/"
 # Exactly the wheels this version needs (pip copies them from the cache, byte for byte, so
 # Docker's layer cache still hits), offline first, else fetching what is missing.
 into=$context/docker/wheelhouse
@@ -45,12 +45,15 @@ wheels() { "$PYTHON" -m pip wheel --quiet --find-links "$WHEELS" --wheel-dir "$i
                   "${build_requires[@]}"; }
 # The project's build backend, as pyproject.toml names it: offline, the image builds with it
 # from the wheelhouse (no build isolation).
+export SOURCE_DATE_EPOCH=${SOURCE_DATE_EPOCH:-$(git log -1 --format=%ct)}
 mapfile -t build_requires < <("$PYTHON" -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["build-system"]["requires"]))')
 if ! wheels --no-index 2>/dev/null; then
     log "filling the wheelhouse from the package index"
     wheels
 fi
-rm -f "$into"/pbdcell-*.whl  # the project itself is built inside the image, in its own layer
+# The project's own wheel, with its C extension compiled here (the images carry no compiler),
+# goes in its own layer; the same commit gives the same bytes (SOURCE_DATE_EPOCH above).
+mv "$into"/pbdcell-*.whl "$context/docker/project/"
 cp -n "$into"/*.whl "$WHEELS"/
 t2=$(seconds)
 

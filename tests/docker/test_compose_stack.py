@@ -98,6 +98,12 @@ def test_every_service_is_healthy_non_root_and_holds_no_secret_in_its_image(stac
     assert stack.exec("capture", "ls", "/run/secrets").stdout.split() == ["capture_password"]
 
 
+def test_the_image_decodes_natnet_with_the_compiled_decoder(stack):
+    # Built on the host by docker/build-images.sh: the image itself has no compiler.
+    decoder = stack.exec("capture", "python", "-c", "import pbdcell.natnet as n; print(n.FRAME_DECODER)")
+    assert decoder.stdout.strip() == "compiled"
+
+
 def test_tip_poses_flow_from_the_simulated_motive_through_the_secured_router(stack):
     with stack.open("plant") as plant:
         tips = TipCounter(plant)
