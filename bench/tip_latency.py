@@ -9,7 +9,9 @@ for 60 s with no frame lost.
     .venv/bin/python bench/tip_latency.py [--seconds-120 20] [--seconds-1k 60] [--zenohd PATH]
 
 With `--zenohd` (the official router, e.g. from `cargo install zenohd --version 1.10.2`)
-each rate runs twice, through `pbdcell router` and through zenohd, side by side.
+each rate runs twice, through `pbdcell router` and through zenohd, side by side. Each run is
+followed by plain Zenoh over the same two router passes (bench/zenoh_two_hops.py: the
+machine's floor) and the ratio of the two p99s: what pbdcell adds to what Zenoh costs here.
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ import time
 import numpy as np
 import zenoh
 
+import zenoh_two_hops as two_hops  # bench/, beside this file
 from pbdcell.bus.config import BusConfig
 from pbdcell.bus.contract import MOCAP_FRAME, TIP_POSE, TOPICS, TRACKER_STATUS
 
@@ -137,12 +140,19 @@ def main() -> None:
     parser.add_argument("--seconds-120", type=float, default=20.0)
     parser.add_argument("--seconds-1k", type=float, default=60.0)
     parser.add_argument("--zenohd", help="path of a zenohd binary to compare with")
+    parser.add_argument("--no-floor", action="store_true", help="skip the plain-Zenoh runs")
     args = parser.parse_args()
     for rate, seconds in ((120.0, args.seconds_120), (1000.0, args.seconds_1k)):
-        if seconds > 0:
-            report(run(rate, seconds))
-            if args.zenohd:
-                report(run(rate, seconds, args.zenohd))
+        if seconds <= 0:
+            continue
+        for router in ([None, args.zenohd] if args.zenohd else [None]):
+            ours = run(rate, seconds, router)
+            report(ours)
+            if not args.no_floor:
+                floor = two_hops.run(rate, seconds, router)
+                two_hops.report(floor)
+                print(f"   p99 pbdcell / plain Zenoh = {ours['p99_ms'] / floor['p99_ms']:.2f}; "
+                      f"p50 {ours['p50_ms'] / floor['p50_ms']:.2f}")
 
 
 if __name__ == "__main__":

@@ -10,13 +10,13 @@ import argparse
 import select
 import statistics
 import sys
-import threading
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
 from pbdcell.bus.contract import CAPTURE_STATUS, MOCAP_MODELS, TOPICS
+from pbdcell.bus.recent import RecentWindow
 from pbdcell.bus.service import Service, running
 from pbdcell.errors import PbdError
 from pbdcell import natnet
@@ -80,8 +80,7 @@ class Publishing:
         self.models = svc.publisher(TOPICS["mocap_models"], latched=True)
         self.status = svc.publisher(TOPICS["capture_status"], reliable=False)
         self.seq = 0
-        self._window: list[tuple[float, float | None]] = []  # (publish time, latency ms)
-        self._window_lock = threading.Lock()  # appended per frame, trimmed by the status thread
+        self._latencies_ms = RecentWindow(1.0)
         self._logged_reasons: set[str] = set()
 
     def handle(self, events: list[proto.Event], receive_time_ns: int) -> None:
@@ -106,13 +105,10 @@ class Publishing:
         self.seq += 1
         done_ns = time.time_ns()
         latency = (done_ns - receive_time_ns) / 1e6 + (message["latency_s"] or 0.0) * 1e3
-        with self._window_lock:
-            self._window.append((done_ns / 1e9, latency))
+        self._latencies_ms.add(latency)
 
     def publish_status(self) -> None:
-        now = time.time()
-        with self._window_lock:
-            self._window = window = [w for w in self._window if now - w[0] <= 1.0]
+        latencies = self._latencies_ms.values()
         stats, server = self.client.stats, self.client.server
         self.status.send(CAPTURE_STATUS.build(
             source=self.source,
@@ -122,8 +118,8 @@ class Publishing:
             packets=stats.packets, frames=self.seq, bad_packets=stats.bad_packets,
             bad_packet_reasons=dict(stats.bad_packet_reasons), gaps=stats.gaps,
             skipped_before_handshake=stats.before_version,
-            frame_rate_hz=float(len(window)),
-            latency_ms_p50=statistics.median(w[1] for w in window) if window else None,
+            frame_rate_hz=float(len(latencies)),
+            latency_ms_p50=statistics.median(latencies) if latencies else None,
         ))
 
 

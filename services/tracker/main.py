@@ -10,14 +10,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import threading
-import time
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
 from pbdcell.bus.contract import TIP_POSE, TOPICS, TRACKER_STATUS
+from pbdcell.bus.recent import RecentWindow
 from pbdcell.bus.service import running
 from pbdcell.errors import PbdError
 from pbdcell.geometry import quat_xyzw_from_matrix
@@ -52,8 +51,7 @@ class Tracker:
         self.seq = 0
         self.frames = 0
         self.rejected: Counter = Counter()
-        self._lock = threading.Lock()
-        self._published: list[float] = []
+        self._published = RecentWindow(1.0)
 
     def tip_message(self, frame: dict) -> dict | None:
         self.frames += 1
@@ -69,8 +67,7 @@ class Tracker:
             receive_time_ns=frame["receive_time_ns"], tip_mm=tip, orientation_xyzw=orientation,
             residual_mm=residual, quality=quality, method=self.settings.method)
         self.seq += 1
-        with self._lock:
-            self._published.append(time.monotonic())
+        self._published.add()
         return message
 
     def _marker_pose(self, frame: dict):
@@ -90,10 +87,7 @@ class Tracker:
         return [float(v) for v in tip], body["orientation_xyzw"], body["mean_error_mm"], 1.0
 
     def status(self) -> dict:
-        now = time.monotonic()
-        with self._lock:
-            self._published = [t for t in self._published if now - t <= 1.0]
-            rate = float(len(self._published))
+        rate = float(len(self._published.values()))
         return TRACKER_STATUS.build(model=self.model.name, frames=self.frames, tips=self.seq,
                                     rejected=dict(self.rejected), rate_hz=rate)
 
