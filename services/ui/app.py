@@ -25,6 +25,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from pbdcell.bus.config import BusConfig
 from pbdcell.bus.logs import StructLog
 from pbdcell.errors import PbdError
+from pbdcell.form_error import form_error_against_scenarios, planned_seam_paths, trace_form_error
 
 from . import qualify_files
 from .accounts import Session, Sessions
@@ -55,6 +56,19 @@ def plain_json(value: Any) -> Any:
 
 def sse(kind: str, data: Any) -> str:
     return f"event: {kind}\ndata: {json.dumps(plain_json(data), separators=(',', ':'))}\n\n"
+
+
+def run_form_errors(trace: dict, state: dict, plan: dict | None, seam_truths: dict[str, dict]) -> dict:
+    """The pen trace's displacement from the planned welding moves (how the robot executed the
+    plan) and, when the simulator published its seams, from the true seam (the cell's form error)."""
+    points = trace["points_mm"]
+    planned = list(planned_seam_paths(plan).values()) if plan else []
+    truth = form_error_against_scenarios(points, seam_truths)
+    return {"run_id": state.get("run_id"), "plan_id": state.get("plan_id"), "moves": trace["moves"],
+            "trace_points": len(points),
+            "against_plan": trace_form_error(points, planned) if planned else None,
+            "against_true_seam": truth[1] if truth else None,
+            "true_seam_scenario": truth[0] if truth else None}
 
 
 def error(status: int, message: str, **extra: Any) -> JSONResponse:
@@ -234,6 +248,19 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
         except EmitError as exc:
             raise HTTPException(409, f"the plan cannot be written as PDL2: {exc}") from None
         return {"plan_id": stored["plan_id"], "plan_version": stored["plan_version"], "files": files}
+
+    @app.get("/api/run/form-error", tags=["robot-gateway"],
+             summary="The last run's pen trace against its plan and, in simulation, against the true seam")
+    async def run_form_error(request: Request) -> dict:
+        hub, link = request.app.state.hub, request.app.state.link
+        trace, state = hub.latest.get("pen_trace"), hub.latest.get("robot_state") or {}
+        if not trace or not trace["points_mm"]:
+            raise HTTPException(404, "no run has left a pen trace yet")
+        plan = None
+        if state.get("plan_id"):
+            args = {"id": state["plan_id"]} | ({"version": state["plan_version"]} if state.get("plan_version") else {})
+            plan = (await run(get_plan, args, None))["plan"]
+        return plain_json(await asyncio.to_thread(run_form_errors, trace, state, plan, dict(link.seam_truths)))
 
     # --- qualification results
     @app.get("/api/qualify", summary="Qualification reports found in the configured directory", tags=["qualify"])

@@ -39,6 +39,9 @@ class BusLink:
         self.cell_id = check_cell_id(bus.cell_id)
         self.session: zenoh.Session | None = None
         self.bad_messages = 0
+        # Simulation only: the ground truth of every scenario with seams seen (name -> truth), for
+        # the form error of a run (the simulator moves on to other scenarios before the robot welds).
+        self.seam_truths: dict[str, dict] = {}
         self._declared: list[Any] = []
 
     def open(self) -> None:
@@ -49,8 +52,17 @@ class BusLink:
             self._declared.append(self.session.declare_subscriber(topic.key_for(self.cell_id), self._on_topic(name)))
         self._declared.append(self.session.liveliness().declare_subscriber(
             f"{PREFIX}/{self.cell_id}/health/*", self._on_health, history=True))
+        scenario_key = TOPICS["sim_scenario"].key_for(self.cell_id)
+        self._declared.append(self.session.declare_subscriber(
+            scenario_key, lambda sample: self._on_scenario(sample.payload.to_bytes())))
         for name in LATCHED:
             self.fetch_latched(name)
+        try:
+            for reply in self.session.get(scenario_key, timeout=1.0):
+                if reply.ok is not None:
+                    self._on_scenario(reply.ok.payload.to_bytes())
+        except zenoh.ZError as error:
+            self.log.warning("latched query failed", topic="sim_scenario", error=str(error))
 
     def close(self) -> None:
         for declared in reversed(self._declared):
@@ -94,6 +106,19 @@ class BusLink:
             self.log.warning("bad message", topic=name, error=str(error))
             return
         self.hub.offer(name, message, time.monotonic())
+
+    def _on_scenario(self, payload: bytes) -> None:
+        try:
+            message = TOPICS["sim_scenario"].schema.decode(payload)
+        except MessageError as error:
+            self.bad_messages += 1
+            self.log.warning("bad message", topic="sim_scenario", error=str(error))
+            return
+        if message["truth"].get("seams"):
+            self.seam_truths.pop(message["scenario"], None)
+            self.seam_truths[message["scenario"]] = message["truth"]
+            while len(self.seam_truths) > 16:   # a long session: the oldest scenarios go
+                self.seam_truths.pop(next(iter(self.seam_truths)))
 
     def _on_health(self, sample: zenoh.Sample) -> None:
         service = str(sample.key_expr).rsplit("/", 1)[-1]

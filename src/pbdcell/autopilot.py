@@ -18,12 +18,11 @@ import time
 import numpy as np
 import zenoh
 
-from pbdcell import seams
 from pbdcell.bus.config import ConfigError, load_bus_config
 from pbdcell.bus.contract import SIM_SCENARIO, SIM_TRUTH, TOPICS
 from pbdcell.bus.service import latched, request
 from pbdcell.errors import PbdError
-from pbdcell.form_error import displacement_stats, path_form_error, planned_seam_paths
+from pbdcell.form_error import path_form_error, planned_seam_paths, trace_form_error, true_seam_paths
 
 SEAM_SCENARIOS = ("s_seam", "straight_seam")
 
@@ -123,7 +122,7 @@ class Autopilot:
             "plan": {"id": planned["plan_id"], "version": planned["plan_version"], "moves": planned["moves"],
                      "seams": [{k: s[k] for k in ("id", "lines", "arcs", "max_deviation_mm")} for s in plan["seams"]]},
         }
-        true_paths = {sid: _true_path(seam) for sid, seam in truth["seams"].items()}
+        true_paths = true_seam_paths(truth)
         planned_paths = planned_seam_paths(plan)
         if len(planned_paths) == len(true_paths) == 1:
             result["plan"]["form_error"] = path_form_error(next(iter(planned_paths.values())),
@@ -151,16 +150,9 @@ class Autopilot:
             # The simulated controller publishes the run's trace before it reports "done".
             trace = latched(self.session, self.cell_id, TOPICS["pen_trace"])
             if trace and trace["points_mm"]:
-                points = np.array(trace["points_mm"])
-                distances = np.min([path.distance_to(points) for path in true_paths], axis=0)
-                run["pen_trace_points"] = len(points)
-                run["form_error"] = displacement_stats(distances)
+                run["pen_trace_points"] = len(trace["points_mm"])
+                run["form_error"] = trace_form_error(trace["points_mm"], true_paths)
         return run
-
-
-def _true_path(seam: dict):
-    builders = {"s_seam": seams.s_seam, "straight_seam": seams.straight_seam}
-    return builders[seam["kind"]](**seam["params"])
 
 
 def main(argv: list[str]) -> int:

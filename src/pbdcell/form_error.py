@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pbdcell import seams
 from pbdcell.seams import Arc, Line, SeamPath
 
 
@@ -34,3 +35,33 @@ def displacement_stats(distances_mm) -> dict:
 def path_form_error(path: SeamPath, truth: SeamPath, spacing_mm: float = 0.5) -> dict:
     """Displacement of points along `path` (every `spacing_mm`) from the true seam."""
     return displacement_stats(truth.distance_to(path.sample(spacing_mm)))
+
+
+SEAM_BUILDERS = {"s_seam": seams.s_seam, "straight_seam": seams.straight_seam}
+
+
+def true_seam_paths(truth: dict) -> dict[str, SeamPath]:
+    """The seams of a simulator scenario's ground truth (`sim_scenario`), as exact geometry."""
+    return {seam_id: SEAM_BUILDERS[seam["kind"]](**seam["params"])
+            for seam_id, seam in (truth.get("seams") or {}).items()}
+
+
+def trace_form_error(points_mm, paths) -> dict:
+    """Displacement of each trace point from the nearest of `paths` (a trace may cross several seams)."""
+    points = np.asarray(points_mm, dtype=float).reshape(-1, 3)
+    paths = list(paths)
+    if not len(points) or not paths:
+        raise ValueError("a form error needs trace points and at least one path")
+    return displacement_stats(np.min([path.distance_to(points) for path in paths], axis=0))
+
+
+def form_error_against_scenarios(points_mm, truths: dict[str, dict]) -> tuple[str, dict] | None:
+    """Simulation: the form error against the seams of the scenario the trace was taught on.
+
+    The simulator plays its scenarios one after another and the robot welds later, so the seams
+    are those of the scenario (name -> truth) that lie nearest the trace (lowest median): the
+    other scenarios' seams lie elsewhere on the table, centimetres away. None without seams.
+    """
+    found = [(name, trace_form_error(points_mm, paths.values()))
+             for name, paths in ((name, true_seam_paths(truth)) for name, truth in truths.items()) if paths]
+    return min(found, key=lambda item: item[1]["median_mm"]) if found else None

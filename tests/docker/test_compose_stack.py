@@ -337,6 +337,12 @@ def test_full_cycle_unattended_and_the_ui_reports_the_trace(stack, ui_session):
     wait_until(lambda: (latest().get("robot_state") or {}).get("state") == "done", 60, "the UI to see the run done")
     trace = latest()["pen_trace"]
     assert trace["moves"] == run["count"] and len(trace["points_mm"]) == run["pen_trace_points"]
+    # The UI's API reports the run's form error itself: the autopilot's figure, from the bus alone.
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/run/form-error", timeout=30) as response:
+        errors = json.loads(response.read())
+    assert errors["run_id"] == run["run_id"] and errors["trace_points"] == run["pen_trace_points"]
+    assert errors["against_true_seam"] == pytest.approx(run["form_error"], abs=1e-9), errors
+    assert errors["against_plan"]["max_mm"] < 0.01, errors
 
 
 @pytest.mark.skipif(not service_exists("pbdcell_ui.main"), reason="the UI service (pbdcell_ui) does not exist yet")

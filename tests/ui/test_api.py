@@ -131,6 +131,11 @@ def test_bad_reads_and_unknown_paths_are_json_too(ui):
     assert not_json.status_code == 422 and "error" in not_json.json()
 
 
+def test_the_form_error_of_a_run_needs_a_pen_trace_first(ui):
+    answer = httpx.get(f"{ui}/api/run/form-error")
+    assert answer.status_code == 404 and "no run has left a pen trace" in answer.json()["error"]
+
+
 def test_a_command_to_a_service_that_is_not_running_is_503(ui):
     """This module's cell has no robot-gateway."""
     reply = logged_in(ui).post("/api/cmd/robot-gateway/arm", json={})

@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 import zenoh
@@ -190,7 +191,14 @@ def test_run_the_plan_on_the_simulated_controller(page, cell):
     if not page.is_visible("#health span.up[data-service=sim-robot]"):
         pytest.skip("the run finished, but sim-robot publishes no pen_trace yet (its bus bridge is not written)")
     page.wait_for_selector("#run-trace[data-points]")
-    assert "median" in page.text_content("#run-trace")
+    assert "true seam" in page.text_content("#run-trace")
+    # The page shows what the API computes: the trace against the plan (the simulated robot is
+    # exact) and against the seam the simulator's operator traced (the cell's form error).
+    errors = httpx.get(f"{cell['base']}/api/run/form-error", timeout=10).json()
+    assert errors["run_id"] == state["run_id"] and errors["moves"] == state["count"]
+    assert errors["against_plan"]["max_mm"] < 0.01, errors
+    assert errors["true_seam_scenario"] == "s_seam"
+    assert errors["against_true_seam"]["median_mm"] < 0.3 and errors["against_true_seam"]["max_mm"] < 1.0, errors
     assert page.locator("#view-top polyline[stroke='var(--pen)']").count() >= 1
     shot(page, "07-pen-trace")
 

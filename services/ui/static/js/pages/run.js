@@ -1,8 +1,7 @@
 // Run: send a plan to the robot, declare the cell clear, arm, start, stop; progress and the pen trace.
 
-import { command, read } from "../api.js";
+import { command, get, read } from "../api.js";
 import { esc, fmt, kvRows } from "../dom.js";
-import { sub, norm, thin, toUser, userFrame } from "../geometry.js";
 import { loadPlans, showPlan } from "./teach.js";
 
 export function init(ctx) {
@@ -81,23 +80,25 @@ function showRefusals(refusals) {
     : "<p>The plan passes the robot's checks.</p>";
 }
 
-// How far the pen trace lies from the demonstration (nearest demonstrated point), user frame.
-function showTrace(ctx) {
+// The pen trace and its form error, computed by the UI's API: against the planned welding moves
+// (how the robot executed the plan) and, in simulation, against the true seam.
+async function showTrace(ctx) {
   const runs = ctx.penRuns(ctx.store.latest.pen_trace);
   const points = runs.flat();
   const box = document.getElementById("run-trace");
   if (!points.length) { box.textContent = "No pen trace yet."; return; }
-  const plan = ctx.shown.plan;
-  const frame = userFrame(plan && plan.user_frame) || userFrame(ctx.store.latest.user_frame);
+  const stats = (s) => `median ${fmt(s.median_mm, 3)} mm, IQR ${fmt(s.iqr_mm, 3)}, max ${fmt(s.max_mm, 3)} (${s.samples} points)`;
   let text = `Pen trace: ${points.length} points in ${runs.length} run(s).`;
-  if (frame && ctx.shown.demoSamples) {
-    const demo = thin(ctx.shown.demoSamples, 4000).map((s) => toUser(frame, s.slice(1, 4)));
-    const distances = thin(points, 1500).map((p) => Math.min(...demo.map((q) => norm(sub(p, q))))).sort((a, b) => a - b);
-    const median = distances[Math.floor(distances.length / 2)], max = distances[distances.length - 1];
-    text += ` Distance to the nearest demonstrated tip position: median ${fmt(median, 2)} mm, max ${fmt(max, 2)} mm.`;
+  try {
+    const errors = await get("/api/run/form-error");
+    if (errors.against_plan) text += ` Against the plan: ${stats(errors.against_plan)}.`;
+    if (errors.against_true_seam) {
+      text += ` Form error against the true seam (simulator, ${errors.true_seam_scenario}): ${stats(errors.against_true_seam)}.`;
+    }
+  } catch (error) {
+    text += ` (form error unavailable: ${error.message})`;
   }
   box.textContent = text;
-  box.id = "run-trace";
   box.classList.toggle("muted", false);
   box.dataset.points = String(points.length);
 }
