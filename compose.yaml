@@ -62,7 +62,8 @@ services:
     <<: *app
     profiles: [""]
     command: ["sim", "--unicast", "--bind", "0.0.0.0", "--scenario", "${PBD_SIM_SCENARIO:-demo}",
-              "--speed", "${PBD_SIM_SPEED:-1}", "--natnet-version", "${PBD_SIM_NATNET_VERSION:-3.0}", "--publish-truth"]
+              "--speed", "${PBD_SIM_SPEED:-1}", "--natnet-version", "${PBD_SIM_NATNET_VERSION:-3.0}", "--publish-truth",
+              "--wait-for-client"]
     environment:
       <<: *bus
       PBD_ZENOH_USER: sim

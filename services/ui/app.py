@@ -58,7 +58,7 @@ def sse(kind: str, data: Any) -> str:
     return f"event: {kind}\ndata: {json.dumps(plain_json(data), separators=(',', ':'))}\n\n"
 
 
-def run_form_errors(trace: dict, state: dict, plan: dict | None, seam_truths: dict[str, dict]) -> dict:
+def run_form_errors(trace: dict, state: dict, plan: dict | None, seam_truths: list[tuple[str, dict]]) -> dict:
     """The pen trace's displacement from the planned welding moves (how the robot executed the
     plan) and, when the simulator published its seams, from the true seam (the cell's form error)."""
     points = trace["points_mm"]
@@ -260,7 +260,7 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
         if state.get("plan_id"):
             args = {"id": state["plan_id"]} | ({"version": state["plan_version"]} if state.get("plan_version") else {})
             plan = (await run(get_plan, args, None))["plan"]
-        return plain_json(await asyncio.to_thread(run_form_errors, trace, state, plan, dict(link.seam_truths)))
+        return plain_json(await asyncio.to_thread(run_form_errors, trace, state, plan, list(link.seam_truths)))
 
     # --- qualification results
     @app.get("/api/qualify", summary="Qualification reports found in the configured directory", tags=["qualify"])

@@ -5,6 +5,7 @@ happens on Zenoh's callback threads; the hub only ever schedules thinned events 
 """
 from __future__ import annotations
 
+import collections
 import contextlib
 import threading
 import time
@@ -39,9 +40,9 @@ class BusLink:
         self.cell_id = check_cell_id(bus.cell_id)
         self.session: zenoh.Session | None = None
         self.bad_messages = 0
-        # Simulation only: the ground truth of every scenario with seams seen (name -> truth), for
-        # the form error of a run (the simulator moves on to other scenarios before the robot welds).
-        self.seam_truths: dict[str, dict] = {}
+        # Simulation only: (name, ground truth) of the last scenarios with seams, for the form error
+        # of a run (the simulator moves on to other scenarios before the robot welds).
+        self.seam_truths: collections.deque[tuple[str, dict]] = collections.deque(maxlen=16)
         self._declared: list[Any] = []
 
     def open(self) -> None:
@@ -114,11 +115,10 @@ class BusLink:
             self.bad_messages += 1
             self.log.warning("bad message", topic="sim_scenario", error=str(error))
             return
-        if message["truth"].get("seams"):
-            self.seam_truths.pop(message["scenario"], None)
-            self.seam_truths[message["scenario"]] = message["truth"]
-            while len(self.seam_truths) > 16:   # a long session: the oldest scenarios go
-                self.seam_truths.pop(next(iter(self.seam_truths)))
+        truth = (message["scenario"], message["truth"])
+        # The latched value comes again on a re-query: the same scenario is kept once.
+        if message["truth"].get("seams") and truth not in self.seam_truths:
+            self.seam_truths.append(truth)
 
     def _on_health(self, sample: zenoh.Sample) -> None:
         service = str(sample.key_expr).rsplit("/", 1)[-1]

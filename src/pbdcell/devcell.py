@@ -37,7 +37,8 @@ def cell_children(args: argparse.Namespace) -> list[Child]:
     return [
         Child("router", ["router", "--listen", f"tcp/127.0.0.1:{args.router_port}"], restart=False),
         Child("sim", ["sim", "--scenario", args.scenario, "--rate-hz", str(args.rate_hz), "--unicast",
-                      "--bind", "127.0.0.1", "--natnet-version", args.natnet_version, "--publish-truth", *natnet]),
+                      "--bind", "127.0.0.1", "--natnet-version", args.natnet_version, "--publish-truth", "--wait-for-client",
+                      *natnet]),
         Child("capture", ["capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
                           "--interface", "127.0.0.1", *natnet]),
         Child("tracker", ["tracker"]),

@@ -55,13 +55,15 @@ def trace_form_error(points_mm, paths) -> dict:
     return displacement_stats(np.min([path.distance_to(points) for path in paths], axis=0))
 
 
-def form_error_against_scenarios(points_mm, truths: dict[str, dict]) -> tuple[str, dict] | None:
+def form_error_against_scenarios(points_mm, truths) -> tuple[str, dict] | None:
     """Simulation: the form error against the seams of the scenario the trace was taught on.
 
-    The simulator plays its scenarios one after another and the robot welds later, so the seams
-    are those of the scenario (name -> truth) that lie nearest the trace (lowest median): the
-    other scenarios' seams lie elsewhere on the table, centimetres away. None without seams.
+    `truths`: (scenario name, ground truth) of the scenarios seen, any order. The simulator
+    plays them one after another (a scenario comes back in the next lap with another seed,
+    so another seam) and the robot welds later, so the seams are those of the scenario that
+    lie nearest the trace (lowest median): the others lie elsewhere on the table,
+    centimetres away. None when no scenario has seams.
     """
     found = [(name, trace_form_error(points_mm, paths.values()))
-             for name, paths in ((name, true_seam_paths(truth)) for name, truth in truths.items()) if paths]
+             for name, paths in ((name, true_seam_paths(truth)) for name, truth in truths) if paths]
     return min(found, key=lambda item: item[1]["median_mm"]) if found else None

@@ -169,3 +169,21 @@ def test_capture_discovers_the_server(processes, bus_session):
     finally:
         probe.close()
     assert "discovered" in processes.log("capture")
+
+
+def test_a_simulator_waiting_for_its_client_plays_from_the_first_frame(processes, bus_session):
+    probe = Collector(bus_session, "test", "sim_truth", "mocap_frames")
+    try:
+        port = udp_port_pair()
+        ports = ["--command-port", str(port), "--data-port", str(port + 1)]
+        processes.start("sim", "sim", "--scenario", "calibration", "--unicast", "--wait-for-client",
+                        "--publish-truth", *ports)
+        time.sleep(3.0)   # long enough for a sim that does not wait to be well into its scenario
+        assert probe.count("sim_truth") == 0
+        processes.start("capture", "capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
+                        "--interface", "127.0.0.1", *ports)
+        frames = probe.wait_for("mocap_frames", 20)
+    finally:
+        probe.close()
+    assert probe.get("sim_truth")[0]["frame"] == 0
+    assert frames[0]["frame"] == 0   # the client got the scenario from its start

@@ -34,8 +34,9 @@ def test_true_seams_come_from_the_scenario_truth():
 
 def test_a_trace_is_judged_against_the_scenario_it_was_taught_on():
     seam = lambda start, end: {"seams": {"seam-1": {"kind": "straight_seam", "params": {"start": start, "end": end}}}}
-    truths = {"first": seam([0, 0, 0], [100, 0, 0]), "idle": {"seams": {}}, "second": seam([0, 200, 0], [100, 200, 0])}
+    # The same scenario name comes back in the next lap with another seam.
+    truths = [("line", seam([0, 200, 0], [100, 200, 0])), ("idle", {"seams": {}}), ("line", seam([0, 0, 0], [100, 0, 0]))]
     trace = [(x, 0.05, 0.0) for x in range(0, 100, 5)]
     name, stats = form_error_against_scenarios(trace, truths)
-    assert name == "first" and stats["max_mm"] == pytest.approx(0.05)
-    assert form_error_against_scenarios(trace, {"idle": {"seams": {}}}) is None
+    assert name == "line" and stats["max_mm"] == pytest.approx(0.05)
+    assert form_error_against_scenarios(trace, [("idle", {"seams": {}})]) is None

@@ -76,18 +76,25 @@ def stream(args: argparse.Namespace, stop: threading.Event, truth: TruthOut | No
     if data is not None and version < (3, 0):
         # NatNet 2.x servers announce themselves on the data channel when the stream starts.
         data.sendto(server.server_info(), (args.multicast_group, args.data_port))
+    # --wait-for-client: the virtual operator starts once the cell watches (unicast), so a capture
+    # that connects late (a slow start, a restart) misses no stroke of the scenario.
+    waiting = args.unicast and args.wait_for_client
     start = time.monotonic()
     sent = 0
     try:
         while not stop.is_set() and (args.frames == 0 or sent < args.frames):
             due = start + sent / (args.rate_hz * args.speed)
-            timeout = max(0.0, due - time.monotonic())
+            timeout = 0.5 if waiting else max(0.0, due - time.monotonic())
             ready, _, _ = select.select([command], [], [], timeout)
             if ready:
                 with contextlib.suppress(ConnectionRefusedError):
                     request, sender = command.recvfrom(65535)
                     for reply in server.receive(request, sender, time.monotonic()):
                         command.sendto(reply, sender)
+                if waiting and server.unicast_clients(time.monotonic()):
+                    waiting, start = False, time.monotonic()
+                continue
+            if waiting:
                 continue
             step = frames.next()
             if step is None:
@@ -133,6 +140,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--multicast-group", default=natnet.DEFAULT_MULTICAST_ADDRESS)
     parser.add_argument("--unicast", action="store_true", help="stream to connected clients instead of multicast")
     parser.add_argument("--once", action="store_true", help="play the scenario once, then stop")
+    parser.add_argument("--wait-for-client", action="store_true",
+                        help="unicast: start playing when the first client connects (no stroke is missed)")
     parser.add_argument("--no-faults", action="store_true", help="no occlusions, dropouts or ghost markers")
     parser.add_argument("--frames", type=int, default=0, help="stop after N frames (0: never)")
     parser.add_argument("--truth-out", help="write the scenario's ground truth (JSON) to this file")
