@@ -20,7 +20,7 @@ from pbdcell.bus.recent import RecentWindow
 from pbdcell.bus.service import running
 from pbdcell.errors import PbdError
 from pbdcell.geometry import quat_xyzw_from_matrix
-from pbdcell.tracking import default_pointer_model, load_pointer_model, tip_from_rigid_body, track
+from pbdcell.tracking import default_pointer_model, load_pointer_model, tip_from_rigid_body, track_fit
 
 
 @dataclass(frozen=True)
@@ -71,12 +71,12 @@ class Tracker:
         return message
 
     def _marker_pose(self, frame: dict):
-        result = track(self.model, frame["markers_mm"], tolerance_mm=self.settings.tolerance_mm)
+        # track_fit: the pose as plain lists, which is what the message carries
+        result = track_fit(self.model, frame["markers_mm"], tolerance_mm=self.settings.tolerance_mm)
         if not result.ok:
             self.rejected[rejection_kind(result.reason)] += 1
             return None
-        return ([float(v) for v in result.tip_mm], quat_xyzw_from_matrix(result.R_mocap_from_pointer),
-                float(result.residual_rms_mm), float(result.quality))
+        return result.tip_mm, quat_xyzw_from_matrix(result.R_mocap_from_pointer), result.residual_rms_mm, result.quality
 
     def _rigid_body_pose(self, frame: dict):
         body = next((b for b in frame["rigid_bodies"] if b["id"] == self.settings.rigid_body_id), None)

@@ -23,15 +23,29 @@ class MessageError(PbdError):
 
 
 def _is_number(value: Any) -> bool:
+    kind = type(value)
+    if kind is float or kind is int:  # the usual case, decided without isinstance
+        return True
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _is_vector(value: Any, size: int) -> bool:
-    return isinstance(value, (list, tuple)) and len(value) == size and all(map(_is_number, value))
+    kind = type(value)
+    if not (kind is list or kind is tuple or isinstance(value, (list, tuple))) or len(value) != size:
+        return False
+    for item in value:
+        item_kind = type(item)
+        if item_kind is not float and item_kind is not int and not _is_number(item):
+            return False
+    return True
+
+
+def _is_int(value: Any) -> bool:
+    return type(value) is int or (isinstance(value, int) and not isinstance(value, bool))
 
 
 _KIND_CHECKS = {
-    "int": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    "int": _is_int,
     "float": _is_number,
     "finite": lambda v: _is_number(v) and math.isfinite(v),
     "str": lambda v: isinstance(v, str),
@@ -44,6 +58,8 @@ _KIND_CHECKS = {
     "dict": lambda v: isinstance(v, dict),
     "any": lambda v: True,
 }
+
+_MISSING = object()
 
 
 @dataclass(frozen=True)
@@ -70,6 +86,12 @@ class Schema:
     version: int
     doc: str
     fields: tuple[Field, ...] = field(default_factory=tuple)
+    # (name, kind check, required, nullable, Field) per field, looked up once: check runs on every message
+    _checks: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        checks = tuple((f.name, _KIND_CHECKS[f.kind], f.required, f.nullable, f) for f in self.fields)
+        object.__setattr__(self, "_checks", checks)
 
     @property
     def encoding(self) -> str:
@@ -78,7 +100,9 @@ class Schema:
     def build(self, **values: Any) -> dict:
         """A checked message of this schema from keyword fields."""
         message = {"schema": self.name, "v": self.version, **values}
-        return self.check(message)
+        if "schema" in values or "v" in values:
+            return self.check(message)
+        return self._check_fields(message)  # name and version are ours: only the fields need checking
 
     def check(self, message: Any) -> dict:
         if not isinstance(message, dict):
@@ -87,13 +111,22 @@ class Schema:
             raise MessageError(f"expected schema {self.name!r}, got {message.get('schema')!r}")
         if message.get("v") != self.version:
             raise MessageError(f"{self.name}: version {message.get('v')!r} not supported (speaks v{self.version})")
-        for f in self.fields:
-            if f.name not in message:
-                if f.required:
-                    raise MessageError(f"{self.name}: missing field {f.name!r}")
+        return self._check_fields(message)
+
+    def _check_fields(self, message: dict) -> dict:
+        get = message.get
+        for name, is_valid, required, nullable, f in self._checks:
+            value = get(name, _MISSING)
+            if value is _MISSING:
+                if required:
+                    raise MessageError(f"{self.name}: missing field {name!r}")
                 continue
-            if not f.check(message[f.name]):
-                raise MessageError(f"{self.name}: field {f.name!r} is not a valid {f.kind}: {message[f.name]!r:.80}")
+            if value is None:
+                if nullable:
+                    continue
+            elif is_valid(value):
+                continue
+            raise MessageError(f"{self.name}: field {name!r} is not a valid {f.kind}: {value!r:.80}")
         return message
 
     def encode(self, message: dict) -> bytes:

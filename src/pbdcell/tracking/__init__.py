@@ -12,12 +12,13 @@ from pbdcell.tracking.model import (
 )
 from pbdcell.tracking.pivot import PivotResult, pivot_calibrate, poses_from_markers
 from pbdcell.tracking.rigid_body import tip_from_rigid_body
-from pbdcell.tracking.tracker import TipResult, fit_rigid, track
+from pbdcell.tracking.tracker import TipFit, TipResult, fit_rigid, track, track_fit
 from pbdcell.tracking.tre import tip_jacobian, tre_rms_mm
 
 __all__ = [
     "PivotResult",
     "PointerModel",
+    "TipFit",
     "TipResult",
     "TrackingError",
     "default_pointer_model",
@@ -29,5 +30,6 @@ __all__ = [
     "tip_from_rigid_body",
     "tip_jacobian",
     "track",
+    "track_fit",
     "tre_rms_mm",
 ]

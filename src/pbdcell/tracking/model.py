@@ -35,6 +35,16 @@ class PointerModel:
     distances_mm: np.ndarray = field(init=False, repr=False, compare=False)  # (M, M)
     marker_centroid_mm: np.ndarray = field(init=False, repr=False, compare=False)  # (3,)
     centred_markers_T: np.ndarray = field(init=False, repr=False, compare=False)  # (3, M)
+    # The same as plain Python floats: the per-frame path is cheaper without numpy on 3-10 points.
+    distances_list: list = field(init=False, repr=False, compare=False)  # [M][M]
+    markers_list: list = field(init=False, repr=False, compare=False)  # [M][3]
+    centred_markers_list: list = field(init=False, repr=False, compare=False)  # [M][3], minus the centroid
+    marker_centroid_list: list = field(init=False, repr=False, compare=False)  # [3]
+    tip_list: list = field(init=False, repr=False, compare=False)  # [3]
+    # Three markers span a plane: each centred marker as (alpha, beta) on in-plane axes e1, e2,
+    # and the proper frame (e1, e2, e1 x e2), for the tracker's closed-form fit. None for 4+ markers.
+    plane_coordinates_list: list | None = field(init=False, repr=False, compare=False)  # [M][2]
+    plane_axes_list: list | None = field(init=False, repr=False, compare=False)  # [e1, e2, n]
 
     def __post_init__(self) -> None:
         diff = self.markers_mm[:, None, :] - self.markers_mm[None, :, :]
@@ -42,6 +52,20 @@ class PointerModel:
         centroid = self.markers_mm.mean(axis=0)
         object.__setattr__(self, "marker_centroid_mm", centroid)
         object.__setattr__(self, "centred_markers_T", np.ascontiguousarray((self.markers_mm - centroid).T))
+        object.__setattr__(self, "distances_list", self.distances_mm.tolist())
+        object.__setattr__(self, "markers_list", self.markers_mm.tolist())
+        object.__setattr__(self, "centred_markers_list", (self.markers_mm - centroid).tolist())
+        object.__setattr__(self, "marker_centroid_list", centroid.tolist())
+        object.__setattr__(self, "tip_list", np.asarray(self.tip_mm, dtype=float).tolist())
+        coordinates = axes = None
+        if len(self.markers_mm) == 3:
+            centred = self.markers_mm - centroid
+            _, _, vt = np.linalg.svd(centred)
+            e1, e2 = vt[0], vt[1]
+            axes = [e1.tolist(), e2.tolist(), np.cross(e1, e2).tolist()]
+            coordinates = np.column_stack([centred @ e1, centred @ e2]).tolist()
+        object.__setattr__(self, "plane_coordinates_list", coordinates)
+        object.__setattr__(self, "plane_axes_list", axes)
 
     @property
     def marker_count(self) -> int:

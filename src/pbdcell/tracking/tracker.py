@@ -6,13 +6,16 @@ the least-squares rigid fit (Kabsch, rotations only). Frames that do not fit com
 with `ok=False` and a reason instead of an exception: at 120 Hz..1 kHz a bad frame is
 normal, not an error.
 
-Labelling runs in plain Python because numpy's per-call overhead dominates on arrays of
-3-10 points; only the 3x3 SVD uses numpy.
+The per-frame path runs in plain Python floats because numpy's per-call overhead
+dominates on arrays of 3-10 points: a three-marker pointer needs no numpy call until its
+result arrays are made (closed-form fit, see `_planar_fit`); larger models use one 3x3 SVD.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import combinations, starmap
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,11 +49,45 @@ class TipResult:
         return Rotation.from_matrix(self.R_mocap_from_pointer).as_quat()
 
 
-def _rejected(reason: str, **fields) -> TipResult:
-    return TipResult(ok=False, reason=reason, **fields)
+class TipFit(NamedTuple):
+    """`TipResult` in plain Python (lists of floats, no arrays): `track_fit`'s answer, for
+    per-frame consumers that send it on as lists anyway (making arrays would cost more
+    than anything else left on the path)."""
+
+    ok: bool
+    reason: str
+    tip_mm: list | None = None
+    R_mocap_from_pointer: list | None = None  # three rows
+    t_mocap_mm: list | None = None
+    residual_rms_mm: float = math.nan
+    max_distance_error_mm: float = math.nan
+    quality: float = 0.0
+    marker_indices: tuple[int, ...] = ()
+    candidates: int = 0
 
 
-def _visible_points(markers_mm) -> tuple[list[tuple[float, float, float]], list[int]]:
+def _rejected(reason: str, **fields) -> TipFit:
+    return TipFit(ok=False, reason=reason, **fields)
+
+
+def _visible_points(markers_mm) -> tuple[list, list[int]]:
+    if type(markers_mm) is list:
+        # The bus hands frames over as lists of floats: read them as they are (no numpy round trip).
+        points, rows, isfinite = [], [], math.isfinite
+        for row, marker in enumerate(markers_mm):
+            if (type(marker) is not list and type(marker) is not tuple) or len(marker) != 3:
+                return _visible_points_any(markers_mm)
+            x, y, z = marker
+            if type(x) is not float or type(y) is not float or type(z) is not float:
+                return _visible_points_any(markers_mm)
+            if isfinite(x) and isfinite(y) and isfinite(z):
+                points.append(marker)
+                rows.append(row)
+        return points, rows
+    return _visible_points_any(markers_mm)
+
+
+def _visible_points_any(markers_mm) -> tuple[list, list[int]]:
     array = np.asarray(markers_mm, dtype=float)
     if array.size == 0:
         return [], []
@@ -96,32 +133,68 @@ def _assignments(model_d: list[list[float]], dist: list[list[float]], tolerance:
 
 
 def _triangles(model_d: list[list[float]], dist: list[list[float]], tolerance: float) -> list:
-    """`_assignments` for a three-marker model, unrolled (the common case, 120 Hz..1 kHz)."""
-    d01, d02, d12 = model_d[0][1], model_d[0][2], model_d[1][2]
+    """`_assignments` for a three-marker model (the common case, 120 Hz..1 kHz)."""
     n = len(dist)
+    return _triangles_from_pairs(model_d, n, [dist[i][j] for i, j in combinations(range(n), 2)], tolerance)
+
+
+_INDEX_PAIRS: dict[int, list[tuple[int, int]]] = {}
+
+
+def _index_pairs(n: int) -> list[tuple[int, int]]:
+    """combinations(range(n), 2) as a list, made once per n."""
+    pairs = _INDEX_PAIRS.get(n)
+    if pairs is None:
+        pairs = _INDEX_PAIRS[n] = list(combinations(range(n), 2))
+    return pairs
+
+
+def _triangles_from_pairs(model_d: list[list[float]], n: int, pair_distances: list[float], tolerance: float) -> list:
+    """Every (i, j, k) with all three pair distances within tolerance of the model's sides,
+    in the order `_assignments` finds them. `pair_distances` follows combinations(range(n), 2).
+
+    Each pair is compared with the three sides once; the search then only walks the few
+    pairs that fit side 0-1 instead of every ordered triple.
+    """
+    d01, d02, d12 = model_d[0][1], model_d[0][2], model_d[1][2]
+    slack = 2.0 * tolerance + 1e-9  # wider than the test below: a pair at its edge is never skipped by rounding
+    lowest, highest = min(d01, d02, d12) - slack, max(d01, d02, d12) + slack
+    # pairs near each side, value |error|: side 0-1 as (i, j, error) both ways round; side 0-2 as
+    # {i: [(k, error), ...]} (k ascending: pairs come in combinations order); side 1-2 as {(j, k): error}
+    fits01, fits02, fits12 = [], {}, {}
+    pairs = _index_pairs(n)
+    # most pairs (other objects, ghosts far off) are near no side: one comparison drops them
+    for index in [index for index, d in enumerate(pair_distances) if lowest <= d <= highest]:
+        (i, j), d = pairs[index], pair_distances[index]
+        error = abs(d - d01)
+        if error <= tolerance:
+            fits01 += ((i, j, error), (j, i, error))
+        error = abs(d - d02)
+        if error <= tolerance:
+            fits02.setdefault(i, []).append((j, error))
+            fits02.setdefault(j, []).append((i, error))
+        error = abs(d - d12)
+        if error <= tolerance:
+            fits12[i, j] = fits12[j, i] = error
     found = []
-    for i in range(n):
-        row_i = dist[i]
-        for j in range(n):
-            e01 = abs(row_i[j] - d01)
-            if j == i or e01 > tolerance:
-                continue
-            row_j = dist[j]
-            for k in range(n):
-                if k == i or k == j:
-                    continue
-                e02, e12 = abs(row_i[k] - d02), abs(row_j[k] - d12)
-                if e02 <= tolerance and e12 <= tolerance:
-                    found.append(((i, j, k), e01 * e01 + e02 * e02 + e12 * e12, max(e01, e02, e12)))
+    if not fits02 or not fits12:
+        return found
+    fits01.sort()
+    for i, j, e01 in fits01:
+        for k, e02 in fits02.get(i, ()):
+            e12 = fits12.get((j, k))
+            if e12 is not None:
+                found.append(((i, j, k), e01 * e01 + e02 * e02 + e12 * e12, max(e01, e02, e12)))
     return found
 
 
-def _distance_matrix(points: list[tuple[float, float, float]]) -> list[list[float]]:
-    n = len(points)
+def _distance_matrix(points: list) -> list[list[float]]:
+    n, dist_between = len(points), math.dist
     dist = [[0.0] * n for _ in range(n)]
     for i in range(n):
+        point, row_i = points[i], dist[i]
         for j in range(i + 1, n):
-            dist[i][j] = dist[j][i] = math.dist(points[i], points[j])
+            row_i[j] = dist[j][i] = dist_between(point, points[j])
     return dist
 
 
@@ -133,11 +206,12 @@ def label_markers(
     Returns (indices into points, or None; worst distance error; number of consistent
     assignments). Among several, the one with the least squared distance error wins.
     """
-    dist = _distance_matrix(points)
-    model_d = model.distances_mm.tolist()
-    candidates = _triangles(model_d, dist, tolerance_mm) if len(model_d) == 3 else None
-    if candidates is None:
-        candidates = _assignments(model_d, dist, tolerance_mm)
+    model_d = model.distances_list
+    if len(model_d) == 3:
+        pair_distances = list(starmap(math.dist, combinations(points, 2)))
+        candidates = _triangles_from_pairs(model_d, len(points), pair_distances, tolerance_mm)
+    else:
+        candidates = _assignments(model_d, _distance_matrix(points), tolerance_mm)
     best, best_sq, best_worst, count = None, math.inf, math.nan, 0
     for assignment, sq_sum, worst in candidates:
         count += 1
@@ -157,20 +231,133 @@ def model_distances_seen(model: PointerModel, points, tolerance_mm: float) -> in
 
 def fit_rigid(model_points: np.ndarray, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares rotation and translation with measured ~ R @ model + t (Kabsch, det +1)."""
+    model_points, measured = np.asarray(model_points, dtype=float), np.asarray(measured, dtype=float)
+    if model_points.shape != measured.shape or model_points.ndim != 2 or model_points.shape[1] != 3:
+        raise TrackingError(f"fit_rigid needs two (M, 3) arrays, got {model_points.shape} and {measured.shape}")
     model_centre = model_points.mean(axis=0)
-    return _kabsch((model_points - model_centre).T, model_centre, measured)
+    rotation, translation = _kabsch((model_points - model_centre).tolist(), model_centre.tolist(), measured.tolist())
+    return np.array(rotation), np.array(translation)
 
 
-def _kabsch(centred_model_T: np.ndarray, model_centre: np.ndarray, measured: np.ndarray):
-    measured_centre = measured.mean(axis=0)
-    # the model is centred, so centring the measured points too would add nothing to H
-    u, _, vt = np.linalg.svd(centred_model_T @ measured)
-    rotation = vt.T @ u.T
-    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
-    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
-        vt[2] = -vt[2]  # the best orthogonal fit is a reflection: flip to a rotation
-        rotation = vt.T @ u.T
-    return rotation, measured_centre - rotation @ model_centre
+def _kabsch(centred_model: list, model_centre: list, measured: list) -> tuple[list, list]:
+    """Kabsch in plain floats: measured[a] ~ R @ (centred_model[a] + model_centre) + t.
+
+    Returns (R as 3 rows, t). Only the 3x3 SVD goes to numpy: on a few points numpy's
+    per-call overhead costs more than the arithmetic.
+    """
+    count = len(measured)
+    cx = sum(p[0] for p in measured) / count
+    cy = sum(p[1] for p in measured) / count
+    cz = sum(p[2] for p in measured) / count
+    # cross-covariance H = sum_a q_a (p_a - c)^T, q_a the centred model marker
+    h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
+    for (qx, qy, qz), (px, py, pz) in zip(centred_model, measured):
+        px, py, pz = px - cx, py - cy, pz - cz
+        h00 += qx * px
+        h01 += qx * py
+        h02 += qx * pz
+        h10 += qy * px
+        h11 += qy * py
+        h12 += qy * pz
+        h20 += qz * px
+        h21 += qz * py
+        h22 += qz * pz
+    u, _, vt = np.linalg.svd([[h00, h01, h02], [h10, h11, h12], [h20, h21, h22]])
+    (u00, u01, u02), (u10, u11, u12), (u20, u21, u22) = u.tolist()
+    (v00, v01, v02), (v10, v11, v12), (v20, v21, v22) = vt.tolist()
+    # R = V @ U^T, i.e. R[i][j] = sum_k vt[k][i] * u[j][k]
+    r00 = v00 * u00 + v10 * u01 + v20 * u02
+    r01 = v00 * u10 + v10 * u11 + v20 * u12
+    r02 = v00 * u20 + v10 * u21 + v20 * u22
+    r10 = v01 * u00 + v11 * u01 + v21 * u02
+    r11 = v01 * u10 + v11 * u11 + v21 * u12
+    r12 = v01 * u20 + v11 * u21 + v21 * u22
+    r20 = v02 * u00 + v12 * u01 + v22 * u02
+    r21 = v02 * u10 + v12 * u11 + v22 * u12
+    r22 = v02 * u20 + v12 * u21 + v22 * u22
+    if r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20) + r02 * (r10 * r21 - r11 * r20) < 0:
+        # the best orthogonal fit is a reflection: flip the last singular vector to get the best rotation,
+        # R - 2 * vt[2] (x) u[:, 2]
+        r00 -= 2.0 * v20 * u02
+        r01 -= 2.0 * v20 * u12
+        r02 -= 2.0 * v20 * u22
+        r10 -= 2.0 * v21 * u02
+        r11 -= 2.0 * v21 * u12
+        r12 -= 2.0 * v21 * u22
+        r20 -= 2.0 * v22 * u02
+        r21 -= 2.0 * v22 * u12
+        r22 -= 2.0 * v22 * u22
+    mx, my, mz = model_centre
+    translation = [cx - (r00 * mx + r01 * my + r02 * mz),
+                   cy - (r10 * mx + r11 * my + r12 * mz),
+                   cz - (r20 * mx + r21 * my + r22 * mz)]
+    return [[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]], translation
+
+
+def _planar_fit(plane_coordinates: list, plane_axes: list, model_centre: list, measured: list):
+    """The Kabsch rotation for a planar marker set (three markers), in closed form; None if degenerate.
+
+    The least-squares rotation maximises sum_a p_a . R q_a (p, q centred). With q_a = alpha_a e1 +
+    beta_a e2 that is a . f1 + b . f2 for a = sum alpha_a p_a, b = sum beta_a p_a and the images
+    f1 = R e1, f2 = R e2: an orthogonal Procrustes problem in the plane of a and b, solved
+    exactly below (f3 = f1 x f2 makes R proper, so no reflection can come out). It is the same
+    optimum the SVD finds, without the SVD's numpy call (the costliest step of a frame).
+    """
+    count = len(measured)
+    cx = sum(p[0] for p in measured) / count
+    cy = sum(p[1] for p in measured) / count
+    cz = sum(p[2] for p in measured) / count
+    ax = ay = az = bx = by = bz = 0.0
+    for (alpha, beta), (px, py, pz) in zip(plane_coordinates, measured):
+        px, py, pz = px - cx, py - cy, pz - cz
+        ax += alpha * px
+        ay += alpha * py
+        az += alpha * pz
+        bx += beta * px
+        by += beta * py
+        bz += beta * pz
+    a_norm = math.sqrt(ax * ax + ay * ay + az * az)
+    if a_norm == 0.0:
+        return None
+    g1x, g1y, g1z = ax / a_norm, ay / a_norm, az / a_norm  # a = (a_norm, 0) on in-plane axes g1, g2
+    b_along = bx * g1x + by * g1y + bz * g1z
+    wx, wy, wz = bx - b_along * g1x, by - b_along * g1y, bz - b_along * g1z
+    b_across = math.sqrt(wx * wx + wy * wy + wz * wz)  # b = (b_along, b_across), b_across >= 0
+    if b_across <= 1e-6 * a_norm:
+        return None  # measured points (nearly) collinear: no well-defined in-plane fit, leave it to the SVD
+    g2x, g2y, g2z = wx / b_across, wy / b_across, wz / b_across
+    # maximise (a_norm + b_across) cos(theta) - b_along sin(theta): f1 = (cos, sin), f2 = (-sin, cos) on g1, g2
+    radius = math.hypot(a_norm + b_across, b_along)
+    cos, sin = (a_norm + b_across) / radius, -b_along / radius
+    f1x, f1y, f1z = cos * g1x + sin * g2x, cos * g1y + sin * g2y, cos * g1z + sin * g2z
+    f2x, f2y, f2z = cos * g2x - sin * g1x, cos * g2y - sin * g1y, cos * g2z - sin * g1z
+    f3x, f3y, f3z = f1y * f2z - f1z * f2y, f1z * f2x - f1x * f2z, f1x * f2y - f1y * f2x
+    (e1x, e1y, e1z), (e2x, e2y, e2z), (nx, ny, nz) = plane_axes
+    # R = f1 e1^T + f2 e2^T + f3 n^T
+    rotation = [
+        [f1x * e1x + f2x * e2x + f3x * nx, f1x * e1y + f2x * e2y + f3x * ny, f1x * e1z + f2x * e2z + f3x * nz],
+        [f1y * e1x + f2y * e2x + f3y * nx, f1y * e1y + f2y * e2y + f3y * ny, f1y * e1z + f2y * e2z + f3y * nz],
+        [f1z * e1x + f2z * e2x + f3z * nx, f1z * e1y + f2z * e2y + f3z * ny, f1z * e1z + f2z * e2z + f3z * nz],
+    ]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
+    mx, my, mz = model_centre
+    translation = [cx - (r00 * mx + r01 * my + r02 * mz),
+                   cy - (r10 * mx + r11 * my + r12 * mz),
+                   cz - (r20 * mx + r21 * my + r22 * mz)]
+    return rotation, translation
+
+
+def _rms_misfit(rotation: list, translation: list, model_markers: list, measured: list) -> float:
+    """RMS of measured - (R @ model + t) over the markers."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
+    tx, ty, tz = translation
+    total = 0.0
+    for (qx, qy, qz), (px, py, pz) in zip(model_markers, measured):
+        dx = px - (r00 * qx + r01 * qy + r02 * qz + tx)
+        dy = py - (r10 * qx + r11 * qy + r12 * qz + ty)
+        dz = pz - (r20 * qx + r21 * qy + r22 * qz + tz)
+        total += dx * dx + dy * dy + dz * dz
+    return math.sqrt(total / len(measured))
 
 
 def track(
@@ -186,6 +373,33 @@ def track(
     the marker noise); `max_residual_mm` (default: the tolerance) bounds the RMS misfit
     of the rigid fit. Rejected frames have ok=False and say why.
     """
+    fit = track_fit(model, markers_mm, tolerance_mm=tolerance_mm, max_residual_mm=max_residual_mm)
+    if fit.tip_mm is None:
+        return TipResult(ok=fit.ok, reason=fit.reason, residual_rms_mm=fit.residual_rms_mm,
+                         max_distance_error_mm=fit.max_distance_error_mm, marker_indices=fit.marker_indices,
+                         candidates=fit.candidates)
+    return TipResult(
+        ok=True,
+        reason="",
+        tip_mm=np.array(fit.tip_mm),
+        R_mocap_from_pointer=np.array(fit.R_mocap_from_pointer),
+        t_mocap_mm=np.array(fit.t_mocap_mm),
+        residual_rms_mm=fit.residual_rms_mm,
+        max_distance_error_mm=fit.max_distance_error_mm,
+        quality=fit.quality,
+        marker_indices=fit.marker_indices,
+        candidates=fit.candidates,
+    )
+
+
+def track_fit(
+    model: PointerModel,
+    markers_mm,
+    *,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    max_residual_mm: float | None = None,
+) -> TipFit:
+    """`track` with the answer in plain lists (`TipFit`): the tracker service's per-frame call."""
     points, rows = _visible_points(markers_mm)
     needed = model.marker_count
     if len(points) < needed:
@@ -198,10 +412,14 @@ def track(
             f"no {needed} markers match the pointer's distances within {tolerance_mm} mm "
             f"({seen} of its {pairs} marker distances seen: a marker hidden, or not the pointer)"
         )
-    measured = np.array([points[k] for k in best])
-    rotation, translation = _kabsch(model.centred_markers_T, model.marker_centroid_mm, measured)
-    misfit = measured - (model.markers_mm @ rotation.T + translation)
-    residual = float(math.sqrt((misfit * misfit).sum() / needed))
+    measured = [points[k] for k in best]
+    fit = None
+    if model.plane_coordinates_list is not None:
+        fit = _planar_fit(model.plane_coordinates_list, model.plane_axes_list, model.marker_centroid_list, measured)
+    if fit is None:
+        fit = _kabsch(model.centred_markers_list, model.marker_centroid_list, measured)
+    rotation, translation = fit
+    residual = _rms_misfit(rotation, translation, model.markers_list, measured)
     limit = tolerance_mm if max_residual_mm is None else max_residual_mm
     indices = tuple(rows[k] for k in best)
     if residual > limit:
@@ -212,10 +430,13 @@ def track(
             marker_indices=indices,
             candidates=count,
         )
-    return TipResult(
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
+    (tx, ty, tz), (x, y, z) = translation, model.tip_list
+    tip = [r00 * x + r01 * y + r02 * z + tx, r10 * x + r11 * y + r12 * z + ty, r20 * x + r21 * y + r22 * z + tz]
+    return TipFit(
         ok=True,
         reason="",
-        tip_mm=rotation @ model.tip_mm + translation,
+        tip_mm=tip,
         R_mocap_from_pointer=rotation,
         t_mocap_mm=translation,
         residual_rms_mm=residual,
