@@ -11,6 +11,11 @@ class UiSettings:
     # Operators who may change things; path also from PBD_UI_ACCOUNTS_FILE. None: nobody can log in.
     accounts_file: str | None = None
     session_ttl_s: float = 8 * 3600.0
+    # Password guessing: this many failed logins in login_window_s lock the operator name (and,
+    # at three times as many, the browser's address) for login_lockout_s.
+    login_max_failures: int = 5
+    login_window_s: float = 300.0
+    login_lockout_s: float = 60.0
     # Per-browser queue of live events; when a browser lags, its oldest events are dropped.
     client_queue_size: int = 256
     # High-rate topics are thinned to these rates for browsers (counters stay exact).

@@ -81,6 +81,16 @@ def test_login_sets_strict_cookies_and_refuses_wrong_passwords(ui):
     assert reply.json()["csrf_token"] in csrf
 
 
+def test_password_guessing_locks_the_name_for_a_while(ui):
+    guess = lambda: httpx.post(f"{ui}/api/login", json={"operator": "mallory", "password": "guess"})
+    assert [guess().status_code for _ in range(5)] == [401] * 5
+    locked = guess()
+    assert locked.status_code == 429 and "too many failed logins" in locked.json()["error"]
+    assert 0 < int(locked.headers["Retry-After"]) <= 60
+    # Another operator from the same address still logs in.
+    assert httpx.post(f"{ui}/api/login", json={"operator": OPERATOR, "password": PASSWORD}).status_code == 200
+
+
 def test_a_change_without_the_csrf_token_is_refused(ui):
     client = logged_in(ui)
     del client.headers["X-CSRF-Token"]
