@@ -25,13 +25,19 @@ from .live import LiveHub
 LIVE_TOPICS = ("capture_status", "tracker_status", "mocap_frames", "mocap_models", "tip_pose", "user_frame",
                "calibration_acquisition", "recording", "plan_announcements", "robot_state", "robot_tcp",
                "pen_trace")
+# Topics the UI keeps for its own API instead of forwarding them to browsers.
+KEPT_TOPICS = ("sim_scenario",)
 # Latched topics: asked for at start and whenever their publisher comes back.
 LATCHED = {"mocap_models": "capture", "user_frame": "calibrator", "plan_announcements": "planner",
-           "robot_state": "robot-gateway", "pen_trace": "sim-robot"}
+           "robot_state": "robot-gateway", "pen_trace": "sim-robot", "sim_scenario": "sim"}
 
 
 def live_topics() -> dict[str, Topic]:
     return {name: TOPICS[name] for name in LIVE_TOPICS if name in TOPICS}
+
+
+def subscribed_topics() -> dict[str, Topic]:
+    return {**live_topics(), **{name: TOPICS[name] for name in KEPT_TOPICS}}
 
 
 class BusLink:
@@ -49,21 +55,12 @@ class BusLink:
         """Blocking: call through asyncio.to_thread."""
         self.session = zenoh.open(self.bus.zenoh_config_object())
         self._declared.append(self.session.liveliness().declare_token(health_key(self.cell_id, "ui")))
-        for name, topic in live_topics().items():
+        for name, topic in subscribed_topics().items():
             self._declared.append(self.session.declare_subscriber(topic.key_for(self.cell_id), self._on_topic(name)))
         self._declared.append(self.session.liveliness().declare_subscriber(
             f"{PREFIX}/{self.cell_id}/health/*", self._on_health, history=True))
-        scenario_key = TOPICS["sim_scenario"].key_for(self.cell_id)
-        self._declared.append(self.session.declare_subscriber(
-            scenario_key, lambda sample: self._on_scenario(sample.payload.to_bytes())))
         for name in LATCHED:
             self.fetch_latched(name)
-        try:
-            for reply in self.session.get(scenario_key, timeout=1.0):
-                if reply.ok is not None:
-                    self._on_scenario(reply.ok.payload.to_bytes())
-        except zenoh.ZError as error:
-            self.log.warning("latched query failed", topic="sim_scenario", error=str(error))
 
     def close(self) -> None:
         for declared in reversed(self._declared):
@@ -81,7 +78,7 @@ class BusLink:
         return request(self.session, self.cell_id, service, command, args, operator=operator, timeout_s=timeout_s)
 
     def fetch_latched(self, name: str) -> None:
-        topic = live_topics().get(name)
+        topic = subscribed_topics().get(name)
         if topic is None or self.session is None:
             return
         try:
@@ -106,15 +103,12 @@ class BusLink:
             self.bad_messages += 1
             self.log.warning("bad message", topic=name, error=str(error))
             return
-        self.hub.offer(name, message, time.monotonic())
+        if name == "sim_scenario":
+            self._keep_seam_truth(message)
+        else:
+            self.hub.offer(name, message, time.monotonic())
 
-    def _on_scenario(self, payload: bytes) -> None:
-        try:
-            message = TOPICS["sim_scenario"].schema.decode(payload)
-        except MessageError as error:
-            self.bad_messages += 1
-            self.log.warning("bad message", topic="sim_scenario", error=str(error))
-            return
+    def _keep_seam_truth(self, message: dict) -> None:
         truth = (message["scenario"], message["truth"])
         # The latched value comes again on a re-query: the same scenario is kept once.
         if message["truth"].get("seams") and truth not in self.seam_truths:
