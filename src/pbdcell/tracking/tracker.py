@@ -245,10 +245,7 @@ def _kabsch(centred_model: list, model_centre: list, measured: list) -> tuple[li
     Returns (R as 3 rows, t). Only the 3x3 SVD goes to numpy: on a few points numpy's
     per-call overhead costs more than the arithmetic.
     """
-    count = len(measured)
-    cx = sum(p[0] for p in measured) / count
-    cy = sum(p[1] for p in measured) / count
-    cz = sum(p[2] for p in measured) / count
+    cx, cy, cz = _centroid(measured)
     # cross-covariance H = sum_a q_a (p_a - c)^T, q_a the centred model marker
     h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
     for (qx, qy, qz), (px, py, pz) in zip(centred_model, measured):
@@ -287,11 +284,8 @@ def _kabsch(centred_model: list, model_centre: list, measured: list) -> tuple[li
         r20 -= 2.0 * v22 * u02
         r21 -= 2.0 * v22 * u12
         r22 -= 2.0 * v22 * u22
-    mx, my, mz = model_centre
-    translation = [cx - (r00 * mx + r01 * my + r02 * mz),
-                   cy - (r10 * mx + r11 * my + r12 * mz),
-                   cz - (r20 * mx + r21 * my + r22 * mz)]
-    return [[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]], translation
+    rotation = [[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]]
+    return rotation, _translation(rotation, model_centre, (cx, cy, cz))
 
 
 def _planar_fit(plane_coordinates: list, plane_axes: list, model_centre: list, measured: list):
@@ -303,10 +297,7 @@ def _planar_fit(plane_coordinates: list, plane_axes: list, model_centre: list, m
     exactly below (f3 = f1 x f2 makes R proper, so no reflection can come out). It is the same
     optimum the SVD finds, without the SVD's numpy call (the costliest step of a frame).
     """
-    count = len(measured)
-    cx = sum(p[0] for p in measured) / count
-    cy = sum(p[1] for p in measured) / count
-    cz = sum(p[2] for p in measured) / count
+    cx, cy, cz = _centroid(measured)
     ax = ay = az = bx = by = bz = 0.0
     for (alpha, beta), (px, py, pz) in zip(plane_coordinates, measured):
         px, py, pz = px - cx, py - cy, pz - cz
@@ -339,12 +330,24 @@ def _planar_fit(plane_coordinates: list, plane_axes: list, model_centre: list, m
         [f1y * e1x + f2y * e2x + f3y * nx, f1y * e1y + f2y * e2y + f3y * ny, f1y * e1z + f2y * e2z + f3y * nz],
         [f1z * e1x + f2z * e2x + f3z * nx, f1z * e1y + f2z * e2y + f3z * ny, f1z * e1z + f2z * e2z + f3z * nz],
     ]
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
-    mx, my, mz = model_centre
-    translation = [cx - (r00 * mx + r01 * my + r02 * mz),
-                   cy - (r10 * mx + r11 * my + r12 * mz),
-                   cz - (r20 * mx + r21 * my + r22 * mz)]
-    return rotation, translation
+    return rotation, _translation(rotation, model_centre, (cx, cy, cz))
+
+
+def _centroid(points: list) -> tuple[float, float, float]:
+    count = len(points)
+    return (sum(p[0] for p in points) / count, sum(p[1] for p in points) / count,
+            sum(p[2] for p in points) / count)
+
+
+def _rotated(rotation: list, point) -> list:
+    """R @ point, R as three rows."""
+    x, y, z = point
+    return [r0 * x + r1 * y + r2 * z for r0, r1, r2 in rotation]
+
+
+def _translation(rotation: list, model_centre: list, measured_centre) -> list:
+    """t such that the model's centre lands on the measured one: c - R @ m."""
+    return [c - r for c, r in zip(measured_centre, _rotated(rotation, model_centre))]
 
 
 def _rms_misfit(rotation: list, translation: list, model_markers: list, measured: list) -> float:
@@ -430,9 +433,7 @@ def track_fit(
             marker_indices=indices,
             candidates=count,
         )
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
-    (tx, ty, tz), (x, y, z) = translation, model.tip_list
-    tip = [r00 * x + r01 * y + r02 * z + tx, r10 * x + r11 * y + r12 * z + ty, r20 * x + r21 * y + r22 * z + tz]
+    tip = [r + t for r, t in zip(_rotated(rotation, model.tip_list), translation)]
     return TipFit(
         ok=True,
         reason="",
