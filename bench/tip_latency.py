@@ -22,7 +22,6 @@ import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 import numpy as np
@@ -61,22 +60,17 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
     else:
         start("router", "--listen", endpoint)
     time.sleep(1.0)
-    frames_seq, tips_seq, latencies_ns, frame_latencies_ns, statuses = [], [], [], [], []
-    lock = threading.Lock()
+    # The callbacks only keep (arrival time, payload): decoding waits until the run is over, so
+    # this process takes as little CPU as it can from the cell it measures.
+    frames_raw: list[tuple[int, bytes]] = []
+    tips_raw: list[tuple[int, bytes]] = []
+    statuses = []
 
     def on_frame(sample):
-        now = time.time_ns()
-        message = MOCAP_FRAME.decode(sample.payload.to_bytes())
-        with lock:
-            frames_seq.append(message["seq"])
-            frame_latencies_ns.append(now - message["receive_time_ns"])
+        frames_raw.append((time.time_ns(), sample.payload.to_bytes()))
 
     def on_tip(sample):
-        now = time.time_ns()
-        message = TIP_POSE.decode(sample.payload.to_bytes())
-        with lock:
-            tips_seq.append(message["seq"])
-            latencies_ns.append(now - message["receive_time_ns"])
+        tips_raw.append((time.time_ns(), sample.payload.to_bytes()))
 
     def on_status(sample):
         statuses.append(TRACKER_STATUS.decode(sample.payload.to_bytes()))
@@ -103,10 +97,12 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
     for proc in reversed(procs):
         proc.send_signal(signal.SIGTERM)
         proc.wait(10)
-    with lock:
-        latency_ms = np.array(latencies_ns) / 1e6
-        frame_ms = np.array(frame_latencies_ns) / 1e6
-        frames_seq_, tips_seq_ = list(frames_seq), list(tips_seq)
+    frames = [(now, MOCAP_FRAME.decode(payload)) for now, payload in frames_raw]
+    tips = [(now, TIP_POSE.decode(payload)) for now, payload in tips_raw]
+    frames_seq_ = [message["seq"] for _, message in frames]
+    tips_seq_ = [message["seq"] for _, message in tips]
+    latency_ms = np.array([now - message["receive_time_ns"] for now, message in tips]) / 1e6
+    frame_ms = np.array([now - message["receive_time_ns"] for now, message in frames]) / 1e6
     # Skip the first second: the client connects while the stream is already running.
     warm = int(rate_hz)
     steady = latency_ms[warm:]

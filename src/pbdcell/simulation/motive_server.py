@@ -79,12 +79,19 @@ def stream(args: argparse.Namespace, stop: threading.Event, truth: TruthOut | No
     # --wait-for-client: the virtual operator starts once the cell watches (unicast), so a capture
     # that connects late (a slow start, a restart) misses no stroke of the scenario.
     waiting = args.unicast and args.wait_for_client
+    period = 1.0 / (args.rate_hz * args.speed)
     start = time.monotonic()
     sent = 0
+    packet: bytes | None = None  # the next frame, ready to go out at its due time
+    prepared = False
     try:
         while not stop.is_set() and (args.frames == 0 or sent < args.frames):
-            due = start + sent / (args.rate_hz * args.speed)
-            timeout = 0.5 if waiting else max(0.0, due - time.monotonic())
+            due = start + sent * period
+            # Each frame is built half a period before it is due, never just after a send: on a
+            # shared host the cell is busy with the frame just sent, and a real Motive runs on its
+            # own PC, so its work must not compete with the cell's.
+            wake = due - period / 2 if not prepared else due
+            timeout = 0.5 if waiting else max(0.0, wake - time.monotonic())
             ready, _, _ = select.select([command], [], [], timeout)
             if ready:
                 with contextlib.suppress(ConnectionRefusedError):
@@ -96,20 +103,24 @@ def stream(args: argparse.Namespace, stop: threading.Event, truth: TruthOut | No
                 continue
             if waiting:
                 continue
-            step = frames.next()
-            if step is None:
-                break
-            now = time.monotonic()
-            if step.frame is not None:
-                packet = natnet.encode(with_timestamps(step.frame, sent, args.rate_hz, now, identity), server.version)
+            if not prepared:
+                step = frames.next()
+                if step is None:
+                    break
+                packet = None if step.frame is None else natnet.encode(
+                    with_timestamps(step.frame, sent, args.rate_hz, due, identity), server.version)
+                if truth is not None:
+                    truth.frame(sent, step)
+                prepared = True
+                continue
+            if packet is not None:
                 if data is not None:
                     data.sendto(packet, (args.multicast_group, args.data_port))
-                for client in server.unicast_clients(now):
+                for client in server.unicast_clients(time.monotonic()):
                     with contextlib.suppress(OSError):
                         command.sendto(packet, client)
-            if truth is not None:
-                truth.frame(sent, step)
             sent += 1
+            prepared = False
     finally:
         command.close()
         if data is not None:
@@ -117,9 +128,9 @@ def stream(args: argparse.Namespace, stop: threading.Event, truth: TruthOut | No
     return 0
 
 
-def with_timestamps(frame: dict, number: int, rate_hz: float, now: float, identity: ServerIdentity) -> dict:
+def with_timestamps(frame: dict, number: int, rate_hz: float, send_time: float, identity: ServerIdentity) -> dict:
     clock = identity.clock_frequency_hz
-    transmit = int(now * clock)
+    transmit = int(send_time * clock)
     return {**frame, "frame": number, "timestamp": number / rate_hz,
             "camera_mid_exposure": transmit - int(SYSTEM_LATENCY_S * clock),
             "camera_data_received": transmit - int(SOFTWARE_LATENCY_S * clock),
