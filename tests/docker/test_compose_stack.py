@@ -244,33 +244,24 @@ def test_after_a_router_restart_every_client_reconnects_by_itself(stack):
 
 
 def test_the_teach_cycle_runs_through_the_containers(stack, ui_session, records):
-    truth = TruthPhases(ui_session, CELL)
     cmd = lambda service, name, args=None: ok(request(ui_session, CELL, service, name, args, operator="tester",
                                                       timeout_s=20))
     # The virtual operator starts over with the calibration; capture re-connects to the new sim.
     stack.compose("stop", "sim", timeout_s=60)
     stack.compose("restart", "capture", timeout_s=60)
-    stack.compose("start", "sim", timeout_s=60)
+    # Watch the operator only now: the old sim's last phases (often mid-seam) would otherwise be
+    # replayed from the queue and trigger a compute on empty edge buffers.
+    truth = TruthPhases(ui_session, CELL)
     calibration = demo = None
-    retries = 1   # an operator redoes a calibration whose stroke the cell missed (see below), once
-    next_lap = False
     try:
+        stack.compose("start", "sim", timeout_s=60)
         for scenario, phase in truth.transitions(timeout_s=420):
-            next_lap = next_lap and scenario != "calibration"
-            if next_lap:
-                continue
             if scenario == "calibration" and phase in ("x_line", "y_line"):
                 cmd("calibrator", "start_edge", {"edge": phase[0]})
             elif scenario == "calibration" and phase in ("rest", "air"):
                 cmd("calibrator", "stop_edge")
             elif scenario == "s_seam" and calibration is None:
-                reply = request(ui_session, CELL, "calibrator", "compute", None, operator="tester", timeout_s=20)
-                if not reply["ok"] and "points, at least" in reply["error"] and retries:
-                    # Seen in 2 of ~8 CI runs: no tips during the first stroke after the capture
-                    # restart (cause not found yet); the next lap's calibration is done instead.
-                    retries, next_lap = retries - 1, True
-                    continue
-                calibration = ok(reply)
+                calibration = cmd("calibrator", "compute")
                 time.sleep(0.5)  # the planner hears about the new frame
                 cmd("planner", "start_demo")
             elif scenario != "s_seam" and calibration is not None:
@@ -326,10 +317,10 @@ def test_full_cycle_unattended_and_the_ui_reports_the_trace(stack, ui_session):
     from pbdcell.autopilot import Autopilot
 
     stack.up("sim-robot", "robot-gateway", "ui")
-    pilot = Autopilot(ui_session, CELL, operator="tester")
+    stack.compose("stop", "sim", timeout_s=60)  # the virtual operator starts over with a calibration
+    stack.compose("restart", "capture", timeout_s=60)
+    pilot = Autopilot(ui_session, CELL, operator="tester")  # after the old sim's last truth (see above)
     try:
-        stack.compose("stop", "sim", timeout_s=60)  # the virtual operator starts over with a calibration
-        stack.compose("restart", "capture", timeout_s=60)
         stack.compose("start", "sim", timeout_s=60)
         result = pilot.cycle(timeout_s=300)
     finally:
