@@ -106,6 +106,10 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
     # Skip the first second: the client connects while the stream is already running.
     warm = int(rate_hz)
     steady = latency_ms[warm:]
+    # Where the slowest tips lost their time: the capture stage (datagram -> frame here) of the same frame.
+    capture_stage = {message["receive_time_ns"]: ms for (_, message), ms in zip(frames, frame_ms)}
+    received = [message["receive_time_ns"] for _, message in tips]
+    slowest = sorted(zip(latency_ms[warm:], received[warm:]), reverse=True)[:5]
     tracker = statuses[-1] if statuses else {}
     return {
         "router": "zenohd" if zenohd else "pbdcell router", "rate_hz": rate_hz, "frames_published": len(frames_seq_), "tips_received": len(tips_seq_),
@@ -116,6 +120,7 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
         "p99_ms": float(np.percentile(steady, 99)), "max_ms": float(steady.max()), "samples": int(len(steady)),
         "frame_p50_ms": float(np.percentile(frame_ms[warm:], 50)),
         "frame_p99_ms": float(np.percentile(frame_ms[warm:], 99)),
+        "slowest": [(float(ms), float(capture_stage.get(received_ns, float("nan")))) for ms, received_ns in slowest],
         "logs": logs,
     }
 
@@ -126,6 +131,8 @@ def report(result: dict) -> None:
           f"p99 / {TARGET_P99_MS} ms target = {result['p99_ms'] / TARGET_P99_MS:.2f}")
     print(f"   of which capture stage (datagram -> frame on the bus): p50 {result['frame_p50_ms']:.3f} ms, "
           f"p99 {result['frame_p99_ms']:.3f} ms")
+    print("   slowest tips, ms (of which capture stage): "
+          + ", ".join(f"{total:.2f} ({capture:.2f})" for total, capture in result["slowest"]))
     print(f"   frames published {result['frames_published']}, missing on the bus {result['frames_missing_on_bus']}; "
           f"tips {result['tips_received']}, missing {result['tips_missing_on_bus']}; tracker saw "
           f"{result['tracker_frames']} frames, rejected {result['tracker_rejected']}")
