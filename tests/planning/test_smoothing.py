@@ -98,3 +98,30 @@ def test_corners_keep_their_shape_and_smooth_paths_are_untouched():
     preserved = smoothed_positions(track, 0.5)
     assert np.mean(np.any(plain != preserved, axis=1)) < 0.05
     assert np.abs(preserved - circle(t))[60:-60].max() < 2 * np.abs(plain - circle(t))[60:-60].max()
+
+
+def test_a_slow_corner_is_kept_when_the_depth_axis_is_ten_times_noisier():
+    # The mocap's noise: 0.015 mm across, 0.15 mm along the camera's depth (here z). Summed in
+    # millimetres the depth noise would hide a corner drawn slowly in x-y (0.33 mm cut before).
+    t = np.arange(0, 4, 1 / 120)
+    corner = np.column_stack([10 * np.minimum(t, 2), 10 * np.maximum(t - 2, 0), np.zeros_like(t)])
+    gaps = []
+    for seed in range(20):
+        noise = np.random.default_rng(seed).normal(0, 1, corner.shape) * [0.015, 0.015, 0.15]
+        smoothed = smoothed_positions(resample_uniform(t, corner + noise, 0.5), 0.5)
+        gaps.append(np.linalg.norm(smoothed[:, :2] - [20, 0], axis=1).min())
+    assert max(gaps) < 0.05, gaps
+
+
+def test_fast_corners_with_mocap_noise_stay_within_a_few_hundredths():
+    # Each sample takes the one-sided fit of its own side of the corner, found as the split
+    # where both sides fit best; a corner misplaced by a sample or two cost up to 0.06 mm here.
+    t = np.arange(0, 4, 1 / 120)
+    for speed in (30.0, 50.0):
+        corner = np.column_stack([speed * np.minimum(t, 2), speed * np.maximum(t - 2, 0), np.zeros_like(t)])
+        worst = 0.0
+        for seed in range(30):
+            noise = np.random.default_rng(seed).normal(0, 1, corner.shape) * [0.015, 0.015, 0.15]
+            smoothed = smoothed_positions(resample_uniform(t, corner + noise, 0.5), 0.5)
+            worst = max(worst, np.linalg.norm((smoothed - corner)[200:-200, :2], axis=1).max())
+        assert worst < 0.03, (speed, worst)

@@ -115,10 +115,16 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
     one starting there), a corner spoils it: the point takes the one-sided fit on its
     own side of the corner (at measured samples only). Elsewhere this is exactly
     `local_polynomial`.
+
+    The residuals are compared in units of each axis's own white noise: summed in
+    millimetres, the camera's depth axis (ten times noisier than the others) would
+    drown a corner drawn across the two quiet ones.
     """
     smoothed = local_polynomial(values, weights, window, order)
-    _, centred_noise = _window_fits(values, weights, window, order)
-    side, side_noise = _window_fits(values, weights, window, side_order)
+    scale = _noise_units(values, weights.astype(bool))
+    _, centred_noise = _window_fits(values / scale, weights, window, order)
+    side, side_noise = _window_fits(values / scale, weights, window, side_order)
+    side = side * scale
     half = window // 2
     # The window ending at i is the one centred at i - half, evaluated at its end u = +1;
     # the window starting at i is centred at i + half, evaluated at u = -1.
@@ -137,13 +143,16 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
     starting, starting_noise = shifted(at_start, -half), shifted(side_noise, -half)
     with np.errstate(invalid="ignore"):
         corner = centred_noise > CORNER_RATIO * np.fmin(ending_noise, starting_noise)
-    # Within each stretch a corner spoils, the corner is where the centred fit is worst;
-    # before it the window ending at the point is clean, after it the one starting there.
-    # (Choosing by the smaller residual instead lets a window with the corner at its far
+    # Within each stretch a corner spoils, the corner is the split where the window ending
+    # there and the one starting after it fit best together (a change point: much sharper
+    # than the peak of the centred residual, which is flat over a few samples, and each
+    # sample misplaced puts the corner inside a window evaluated at its end). Before it
+    # the window ending at the point is clean, after it the one starting there. (Choosing
+    # by the smaller residual per point instead lets a window with the corner at its far
     # end win by chance, and an end evaluation is most sensitive to its end samples.)
     best = np.full_like(smoothed, np.nan)
     for first, last in _runs(corner):
-        apex = first + int(np.nanargmax(centred_noise[first:last + 1]))
+        apex = _corner_index(first, last, centred_noise, ending_noise, starting_noise)
         for side, side_noise_here, span in ((ending, ending_noise, slice(first, apex + 1)),
                                             (starting, starting_noise, slice(apex + 1, last + 1))):
             with np.errstate(invalid="ignore"):
@@ -153,6 +162,23 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
     use = np.all(np.isfinite(best), axis=1) & weights.astype(bool)
     smoothed[use] = best[use]
     return smoothed
+
+
+def _corner_index(first: int, last: int, centred_noise: np.ndarray, ending_noise: np.ndarray,
+                  starting_noise: np.ndarray) -> int:
+    """The last sample before the corner within [first, last] (see the caller)."""
+    split = ending_noise[first:last] + starting_noise[first + 1:last + 1]
+    if np.all(np.isnan(split)):   # a one-sample stretch, or no side fits: the centred residual's peak
+        return first + int(np.nanargmax(centred_noise[first:last + 1]))
+    return first + int(np.nanargmin(split))
+
+
+def _noise_units(values: np.ndarray, measured: np.ndarray) -> np.ndarray:
+    """(3,) each axis's white-noise sigma (`white_noise_sigma`), floored so no axis divides by ~0."""
+    sigma = white_noise_sigma(values, measured)
+    if sigma is None or not np.any(sigma > 0):
+        return np.ones(values.shape[1])
+    return np.maximum(sigma, 1e-3 * sigma.max())
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -228,20 +254,28 @@ def smoothing_gain(window_s: float, dt_s: float, polyorder: int = 3) -> float:
     return float(np.sqrt(np.sum(savgol_coeffs(window, polyorder) ** 2)))
 
 
-def noise_sigma_mm(track: Track) -> np.ndarray:
-    """(3,) per-axis white-noise estimate from measured samples.
+def white_noise_sigma(points: np.ndarray, measured: np.ndarray) -> np.ndarray | None:
+    """(3,) per-axis white-noise estimate of one run of samples; None with fewer than 10 usable.
 
     Second differences of white noise have variance 6 sigma^2, and at mocap rates the
     hand's own acceleration contributes little to them; a median absolute deviation
     keeps the estimate robust to the fast parts of the motion.
     """
+    d2 = np.diff(points, n=2, axis=0)
+    d2 = d2[measured[1:-1] & measured[:-2] & measured[2:]]
+    if len(d2) < 10:
+        return None
+    return 1.4826 * np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0) / np.sqrt(6)
+
+
+def noise_sigma_mm(track: Track) -> np.ndarray:
+    """(3,) per-axis white-noise estimate from the measured samples of every run (`white_noise_sigma`)."""
     sigmas = []
     for indices in track.runs():
         ok = track.measured[indices]
-        d2 = np.diff(track.p_mm[indices], n=2, axis=0)
-        d2 = d2[ok[1:-1] & ok[:-2] & ok[2:]]
-        if len(d2) >= 10:
-            sigmas.append((len(d2), 1.4826 * np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0) / np.sqrt(6)))
+        sigma = white_noise_sigma(track.p_mm[indices], ok)
+        if sigma is not None:
+            sigmas.append((int(np.sum(ok[1:-1] & ok[:-2] & ok[2:])), sigma))
     if not sigmas:
         return np.zeros(3)
     weights = np.array([n for n, _ in sigmas], dtype=float)
