@@ -212,9 +212,10 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
         by_name.succeeded(name)
         session_id, session = result
         max_age = int(settings.session_ttl_s)
-        response.set_cookie(SESSION_COOKIE, session_id, max_age=max_age, httponly=True, samesite="strict", path="/")
+        response.set_cookie(SESSION_COOKIE, session_id, max_age=max_age, httponly=True, samesite="strict", path="/",
+                            secure=settings.tls)
         response.set_cookie(CSRF_COOKIE, session.csrf_token, max_age=max_age, httponly=False, samesite="strict",
-                            path="/")
+                            path="/", secure=settings.tls)
         log.info("login", operator=session.operator)
         return {"operator": session.operator, "csrf_token": session.csrf_token, "expires_at": session.expires_at}
 

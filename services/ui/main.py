@@ -1,6 +1,7 @@
 """ui: the cell's web UI (FastAPI + uvicorn), a Zenoh client that serves the plant network.
 
     pbdcell ui [--host H] [--port P] [--accounts-file FILE] [--qualify-dir DIR]
+               [--tls-cert-file PEM --tls-key-file PEM]
     pbdcell ui hash-password          # reads a password, prints the line for the accounts file
 
 Settings: docs/ui.md (table [ui] of PBD_CONFIG, PBD_UI_* variables, then these options).
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import getpass
+import ssl
 import sys
 
 from pbdcell.bus.config import ConfigError, load_bus_config, load_settings
@@ -32,6 +34,19 @@ def hash_password_main(argv: list[str]) -> int:
     return 0
 
 
+def tls_files(settings: UiSettings) -> dict:
+    """uvicorn's TLS arguments, once the certificate and key are known to load together."""
+    if not settings.tls:
+        return {}
+    try:
+        ssl.create_default_context(ssl.Purpose.CLIENT_AUTH).load_cert_chain(settings.tls_cert_file,
+                                                                           settings.tls_key_file)
+    except (OSError, ssl.SSLError) as error:
+        raise ConfigError(f"TLS certificate {settings.tls_cert_file} with key {settings.tls_key_file}: "
+                          f"{getattr(error, 'strerror', None) or error}") from None
+    return {"ssl_certfile": settings.tls_cert_file, "ssl_keyfile": settings.tls_key_file}
+
+
 def main(argv: list[str]) -> int:
     if argv[:1] == ["hash-password"]:
         return hash_password_main(argv[1:])
@@ -41,6 +56,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--accounts-file", help="operator accounts (TOML or JSON); env PBD_UI_ACCOUNTS_FILE")
     parser.add_argument("--qualify-dir", help="directory of `pbdcell qualify` outputs for the Qualify page")
     parser.add_argument("--session-ttl-s", type=float)
+    parser.add_argument("--tls-cert-file", help="PEM certificate (chain): serve HTTPS; env PBD_UI_TLS_CERT_FILE")
+    parser.add_argument("--tls-key-file", help="PEM private key of that certificate; env PBD_UI_TLS_KEY_FILE")
     parser.add_argument("--log-level", default="info")
     args = vars(parser.parse_args(argv))
     log_level = args.pop("log_level")
@@ -48,6 +65,7 @@ def main(argv: list[str]) -> int:
         settings = load_settings(UiSettings, "ui", **args)
         bus = load_bus_config()
         accounts = load_accounts(settings.accounts_file)
+        tls = tls_files(settings)
     except (ConfigError, AccountsError) as error:
         print(f"pbdcell ui: {error}", file=sys.stderr)
         return 1
@@ -66,6 +84,6 @@ def main(argv: list[str]) -> int:
     # Open event streams would hold a graceful shutdown forever; give them two seconds.
     # log_config=None: uvicorn's own messages go through our JSON log lines too.
     config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", log_config=None,
-                            timeout_graceful_shutdown=2, access_log=False)
+                            timeout_graceful_shutdown=2, access_log=False, **tls)
     uvicorn.Server(config).run()
     return 0

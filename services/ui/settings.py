@@ -25,3 +25,15 @@ class UiSettings:
     command_timeout_s: float = 10.0
     # Directory of `pbdcell qualify ...` outputs shown on the Qualify page (optional).
     qualify_dir: str | None = None
+    # HTTPS: a PEM certificate (chain) and its private key; both or neither. With them the
+    # cookies are marked Secure and plain HTTP is not served.
+    tls_cert_file: str | None = None
+    tls_key_file: str | None = None
+
+    def __post_init__(self) -> None:
+        if (self.tls_cert_file is None) != (self.tls_key_file is None):
+            raise ValueError("tls_cert_file and tls_key_file go together (both or neither)")
+
+    @property
+    def tls(self) -> bool:
+        return self.tls_cert_file is not None

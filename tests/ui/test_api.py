@@ -78,6 +78,7 @@ def test_login_sets_strict_cookies_and_refuses_wrong_passwords(ui):
     csrf = next(c for c in cookies if c.startswith("pbd_csrf="))
     assert "HttpOnly" in session and "SameSite=strict" in session
     assert "HttpOnly" not in csrf and "SameSite=strict" in csrf
+    assert "secure" not in (session + csrf).lower()  # plain HTTP: a Secure cookie would never come back
     assert reply.json()["csrf_token"] in csrf
 
 
