@@ -4,6 +4,10 @@ Accounts file (TOML; JSON with the same shape also works):
 
     [accounts.alice]
     password = "scrypt$16384$8$1$<salt hex>$<hash hex>"   # from `pbdcell ui hash-password`
+    role = "run"     # optional: "run" (the default) or "teach"
+
+Roles: `teach` may calibrate, demonstrate and plan, and may stop and disarm the robot;
+`run` may also send a plan to the robot, declare the cell clear, arm and start it.
 
 Sessions live in memory: restarting the UI logs everybody out, which is what we want
 after a restart of the cell's control station.
@@ -48,8 +52,23 @@ def verify_password(password: str, stored: str) -> bool:
     return hmac.compare_digest(actual, expected)
 
 
-def parse_accounts(text: str, *, suffix: str = ".toml") -> dict[str, str]:
-    """User name -> password hash, from the text of an accounts file."""
+# Each role may do what the ones before it may, and more.
+ROLES = ("teach", "run")
+
+
+def may(role: str, needed: str) -> bool:
+    """Whether an operator of `role` may send a command that needs role `needed`."""
+    return ROLES.index(role) >= ROLES.index(needed)
+
+
+@dataclass(frozen=True)
+class Account:
+    password_hash: str
+    role: str = "run"
+
+
+def parse_accounts(text: str, *, suffix: str = ".toml") -> dict[str, Account]:
+    """User name -> account, from the text of an accounts file."""
     try:
         document = json.loads(text) if suffix == ".json" else tomllib.loads(text)
     except (ValueError, tomllib.TOMLDecodeError) as error:
@@ -57,16 +76,19 @@ def parse_accounts(text: str, *, suffix: str = ".toml") -> dict[str, str]:
     accounts = document.get("accounts") if isinstance(document, dict) else None
     if not isinstance(accounts, dict):
         raise AccountsError("accounts file: needs a table 'accounts' of {name: {password: hash}}")
-    hashes = {}
+    accounts_by_name = {}
     for name, entry in accounts.items():
         stored = entry.get("password") if isinstance(entry, dict) else None
         if not isinstance(stored, str) or not stored.startswith("scrypt$"):
             raise AccountsError(f"accounts file: account {name!r} needs password = \"scrypt$...\"")
-        hashes[name] = stored
-    return hashes
+        role = entry.get("role", "run")
+        if role not in ROLES:
+            raise AccountsError(f"accounts file: account {name!r} has role {role!r}; roles are {', '.join(ROLES)}")
+        accounts_by_name[name] = Account(stored, role)
+    return accounts_by_name
 
 
-def load_accounts(path: str | None) -> dict[str, str]:
+def load_accounts(path: str | None) -> dict[str, Account]:
     if not path:
         return {}
     try:
@@ -79,6 +101,7 @@ def load_accounts(path: str | None) -> dict[str, str]:
 @dataclass(frozen=True)
 class Session:
     operator: str
+    role: str
     csrf_token: str
     expires_at: float
 
@@ -86,21 +109,21 @@ class Session:
 class Sessions:
     """Logged-in operators by session id; `clock` is injected so expiry is testable."""
 
-    def __init__(self, accounts: dict[str, str], ttl_s: float, clock: Callable[[], float]) -> None:
+    def __init__(self, accounts: dict[str, Account], ttl_s: float, clock: Callable[[], float]) -> None:
         self.accounts, self.ttl_s, self.clock = accounts, ttl_s, clock
         self._sessions: dict[str, Session] = {}
         self._dummy_hash = hash_password(secrets.token_hex(8))
 
     def login(self, operator: str, password: str) -> tuple[str, Session] | None:
-        stored = self.accounts.get(operator)
-        if stored is None:
+        account = self.accounts.get(operator)
+        if account is None:
             verify_password(password, self._dummy_hash)  # same work whether or not the name exists
             return None
-        if not verify_password(password, stored):
+        if not verify_password(password, account.password_hash):
             return None
         self._expire()
         session_id = secrets.token_urlsafe(32)
-        session = Session(operator, secrets.token_urlsafe(32), self.clock() + self.ttl_s)
+        session = Session(operator, account.role, secrets.token_urlsafe(32), self.clock() + self.ttl_s)
         self._sessions[session_id] = session
         return session_id, session
 

@@ -1,6 +1,8 @@
 """Every command the UI can send, with its argument model: the JSON API's one table.
 
-`CHANGES` need a logged-in operator and a CSRF token (POST /api/cmd/<service>/<command>);
+`CHANGES` need a logged-in operator and a CSRF token (POST /api/cmd/<service>/<command>),
+and an operator whose role reaches the action's (`teach` < `run`; accounts.py): what makes
+the robot move needs `run`; stopping and disarming it, like teaching, needs only `teach`;
 `READS` change nothing and are open to watchers (GET /api/<service>/<command>?args).
 Unknown fields are refused, so a typo in an argument is a 422, not a silently ignored value.
 """
@@ -74,6 +76,7 @@ class Action:
     command: str
     args: type[Args]
     summary: str
+    role: str = "teach"  # the least role that may send it (changes only)
 
 
 CHANGES = (
@@ -87,11 +90,11 @@ CHANGES = (
     Action("planner", "seam_start", NoArgs, "Mark the start of a seam in the demonstration"),
     Action("planner", "seam_stop", NoArgs, "Mark the end of a seam"),
     Action("planner", "plan", PlanArgs, "Plan (or re-plan) a demonstration with these settings"),
-    Action("robot-gateway", "load_plan", LoadPlanArgs, "Check and send a plan to the robot"),
-    Action("robot-gateway", "declare_clear", ClearArgs, "Declare the cell clear (or not clear) of people"),
-    Action("robot-gateway", "arm", NoArgs, "Arm the run"),
+    Action("robot-gateway", "load_plan", LoadPlanArgs, "Check and send a plan to the robot", role="run"),
+    Action("robot-gateway", "declare_clear", ClearArgs, "Declare the cell clear (or not clear) of people", role="run"),
+    Action("robot-gateway", "arm", NoArgs, "Arm the run", role="run"),
     Action("robot-gateway", "disarm", NoArgs, "Disarm the run"),
-    Action("robot-gateway", "start", NoArgs, "Start the motion (only when clear and armed)"),
+    Action("robot-gateway", "start", NoArgs, "Start the motion (only when clear and armed)", role="run"),
     Action("robot-gateway", "stop", NoArgs, "Stop the motion at once"),
 )
 

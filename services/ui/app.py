@@ -28,7 +28,7 @@ from pbdcell.errors import PbdError
 from pbdcell.form_error import form_error_against_scenarios, planned_seam_paths, trace_form_error
 
 from . import qualify_files
-from .accounts import Session, Sessions
+from .accounts import Account, Session, Sessions, may
 from .actions import CHANGES, READS, Action, PlanRefArgs
 from .bus_link import BusLink
 from .live import LiveHub
@@ -76,7 +76,7 @@ def error(status: int, message: str, **extra: Any) -> JSONResponse:
     return JSONResponse({"error": message, **extra}, status_code=status)
 
 
-def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], log: StructLog,
+def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, Account], log: StructLog,
                *, clock: Callable[[], float] = time.time) -> FastAPI:
     if not (STATIC / "index.html").is_file():
         raise PbdError(f"the UI's page is missing from {STATIC}: this install lacks pbdcell_ui's package data")
@@ -128,7 +128,7 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
     def current_session(request: Request) -> Session | None:
         return sessions.get(request.cookies.get(SESSION_COOKIE))
 
-    def operator(request: Request) -> str:
+    def logged_in(request: Request) -> Session:
         """Dependency of every change: a live session and a matching CSRF token, or 401/403."""
         session = current_session(request)
         if session is None:
@@ -137,7 +137,7 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
         cookie = request.cookies.get(CSRF_COOKIE, "")
         if not (header and hmac.compare_digest(header, cookie) and hmac.compare_digest(header, session.csrf_token)):
             raise HTTPException(403, "missing or wrong CSRF token (reload the page)")
-        return session.operator
+        return session
 
     async def run(action: Action, args: dict, who: str | None) -> Any:
         link: BusLink = app.state.link
@@ -166,7 +166,7 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
     async def state(request: Request) -> dict:
         session = current_session(request)
         return plain_json({"cell_id": bus.cell_id, "operator": session.operator if session else None,
-                           **request.app.state.hub.snapshot()})
+                           "role": session.role if session else None, **request.app.state.hub.snapshot()})
 
     @app.get("/api/events", summary="Server-sent events: a snapshot, then topics (thinned), health, counters",
              response_class=StreamingResponse)
@@ -216,28 +216,36 @@ def create_app(settings: UiSettings, bus: BusConfig, accounts: dict[str, str], l
                             secure=settings.tls)
         response.set_cookie(CSRF_COOKIE, session.csrf_token, max_age=max_age, httponly=False, samesite="strict",
                             path="/", secure=settings.tls)
-        log.info("login", operator=session.operator)
-        return {"operator": session.operator, "csrf_token": session.csrf_token, "expires_at": session.expires_at}
+        log.info("login", operator=session.operator, role=session.role)
+        return {"operator": session.operator, "role": session.role, "csrf_token": session.csrf_token,
+                "expires_at": session.expires_at}
 
     @app.post("/api/logout", summary="End the session")
-    async def logout(request: Request, response: Response, who: Annotated[str, Depends(operator)]) -> dict:
+    async def logout(request: Request, response: Response, session: Annotated[Session, Depends(logged_in)]) -> dict:
         sessions.logout(request.cookies.get(SESSION_COOKIE))
         response.delete_cookie(SESSION_COOKIE, path="/")
         response.delete_cookie(CSRF_COOKIE, path="/")
-        log.info("logout", operator=who)
+        log.info("logout", operator=session.operator)
         return {"operator": None}
 
     @app.get("/api/me", summary="Who is logged in on this browser (null: nobody)")
     async def me(request: Request) -> dict:
         session = current_session(request)
-        return {"operator": session.operator if session else None,
+        return {"operator": session.operator if session else None, "role": session.role if session else None,
                 "expires_at": session.expires_at if session else None}
 
     # --- commands, one route per action so that OpenAPI documents each one's arguments
     def add_change(action: Action) -> None:
-        async def change(args: action.args, who: Annotated[str, Depends(operator)]) -> dict:  # type: ignore[name-defined]
-            return {"result": await run(action, args.model_dump(exclude_none=True), who)}
+        async def change(args: action.args,  # type: ignore[name-defined]
+                         session: Annotated[Session, Depends(logged_in)]) -> dict:
+            if not may(session.role, action.role):
+                log.warning("command refused by role", to=action.service, command=action.command,
+                            operator=session.operator, role=session.role)
+                raise HTTPException(403, f"{action.service} {action.command} needs role {action.role}; "
+                                         f"{session.operator} has role {session.role}")
+            return {"result": await run(action, args.model_dump(exclude_none=True), session.operator)}
         app.post(f"/api/cmd/{action.service}/{action.command}", summary=action.summary,
+                 description=f"Needs a logged-in operator of role {action.role} or above.",
                  tags=[action.service], name=f"{action.service}.{action.command}")(change)
 
     def add_read(action: Action) -> None:

@@ -6,7 +6,7 @@ import httpx
 import pytest
 
 from pbdcell_ui.actions import CHANGES, READS
-from tests.ui.uicell import OPERATOR, PASSWORD, start_ui, wait_for_health
+from tests.ui.uicell import OPERATOR, PASSWORD, TEACHER, TEACHER_PASSWORD, start_ui, wait_for_health
 
 
 @pytest.fixture(scope="module")
@@ -39,9 +39,9 @@ def processes(ui_cell):
 PNG = b"\x89PNG\r\n\x1a\n" + bytes(16)
 
 
-def logged_in(base: str) -> httpx.Client:
+def logged_in(base: str, operator: str = OPERATOR, password: str = PASSWORD) -> httpx.Client:
     client = httpx.Client(base_url=base, timeout=15.0)
-    reply = client.post("/api/login", json={"operator": OPERATOR, "password": PASSWORD})
+    reply = client.post("/api/login", json={"operator": operator, "password": password})
     assert reply.status_code == 200, reply.text
     client.headers["X-CSRF-Token"] = reply.json()["csrf_token"]
     return client
@@ -54,6 +54,8 @@ def test_openapi_documents_every_action_and_page_is_served(ui):
         assert body["summary"] == action.summary
     for action in READS:
         assert "get" in schema["paths"][f"/api/{action.service}/{action.command}"]
+    start = schema["paths"]["/api/cmd/robot-gateway/start"]["post"]
+    assert "role run" in start["description"]
     plan = schema["components"]["schemas"]["PlanArgs"]["properties"]
     assert {"tolerance_mm", "work_angle_deg", "travel_angle_deg", "weld_speed_mm_s"} <= set(plan)
     page = httpx.get(f"{ui}/")
@@ -80,6 +82,7 @@ def test_login_sets_strict_cookies_and_refuses_wrong_passwords(ui):
     assert "HttpOnly" not in csrf and "SameSite=strict" in csrf
     assert "secure" not in (session + csrf).lower()  # plain HTTP: a Secure cookie would never come back
     assert reply.json()["csrf_token"] in csrf
+    assert reply.json()["role"] == "run"  # an account without a role may do everything
 
 
 def test_password_guessing_locks_the_name_for_a_while(ui):
@@ -115,6 +118,27 @@ def test_commands_reach_the_services_with_the_operator(ui, processes):
     commands = [(e["to"], e["command"], e["operator"]) for e in logged if e["msg"] == "command"]
     assert ("planner", "start_demo", OPERATOR) in commands and ("calibrator", "start_edge", OPERATOR) in commands
     assert '"operator": "alice"' in processes.log("planner")
+
+
+def test_a_teach_operator_teaches_and_may_stop_the_robot_but_not_make_it_move(ui, processes):
+    client = logged_in(ui, TEACHER, TEACHER_PASSWORD)
+    me = client.get("/api/me").json()
+    assert (me["operator"], me["role"]) == (TEACHER, "teach")
+    assert client.post("/api/cmd/calibrator/start_edge", json={"edge": "x"}).status_code == 200
+    assert client.post("/api/cmd/calibrator/stop_edge", json={}).status_code == 200
+    assert client.post("/api/cmd/planner/start_demo", json={}).status_code == 200
+    assert client.post("/api/cmd/planner/stop_demo", json={}).status_code == 200
+    for command, body in (("load_plan", {"plan_id": "p"}), ("declare_clear", {"clear": True}), ("arm", {}),
+                          ("start", {})):
+        refused = client.post(f"/api/cmd/robot-gateway/{command}", json=body)
+        assert refused.status_code == 403, refused.text
+        assert refused.json()["error"] == f"robot-gateway {command} needs role run; {TEACHER} has role teach"
+    # Making the cell safer needs no more than teach: these reach the gateway (absent here: 503).
+    for command in ("stop", "disarm"):
+        assert client.post(f"/api/cmd/robot-gateway/{command}", json={}).status_code == 503
+    assert logged_in(ui).post("/api/cmd/robot-gateway/start", json={}).status_code == 503  # role run: let through
+    logged = [json.loads(line) for line in processes.log("ui").splitlines() if line.startswith("{")]
+    assert any(e["msg"] == "command refused by role" and e["operator"] == TEACHER for e in logged)
 
 
 @pytest.mark.parametrize("path, body, status, message", [

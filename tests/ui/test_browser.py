@@ -20,7 +20,8 @@ from pbdcell.bus.config import BusConfig
 from pbdcell.bus.service import request
 from tests.cell.test_mocap_pipeline import udp_port_pair
 from tests.conftest import REPO, free_port
-from tests.ui.uicell import OPERATOR, PASSWORD, SimTruth, gateway_available, start_ui, wait_for_health
+from tests.ui.uicell import (OPERATOR, PASSWORD, TEACHER, TEACHER_PASSWORD, SimTruth, gateway_available, start_ui,
+                             wait_for_health)
 
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
 SHOTS = REPO / "artifacts" / "ui"
@@ -103,7 +104,7 @@ def test_watch_without_login_then_log_in(page):
     page.fill("#login-password", PASSWORD)
     page.click("#login-form button[type=submit]")
     page.wait_for_selector("#logged-in:not([hidden])")
-    assert page.text_content("#operator-name") == OPERATOR
+    assert page.text_content("#operator-name") == f"{OPERATOR} (run)"
     assert page.is_enabled("#demo-start")
 
 
@@ -209,3 +210,19 @@ def test_qualify_page_shows_the_reports(page):
     assert "calibration" in page.text_content("#qualify h3")
     page.wait_for_function("[...document.querySelectorAll('#qualify img')].every((i) => i.naturalWidth > 0)")
     shot(page, "08-qualify")
+
+
+def test_a_teach_operator_sees_the_robot_buttons_that_move_it_off(page):
+    page.click("#logout")
+    page.wait_for_selector("#login-form:not([hidden])")
+    page.fill("#login-operator", TEACHER)
+    page.fill("#login-password", TEACHER_PASSWORD)
+    page.click("#login-form button[type=submit]")
+    page.wait_for_selector("#logged-in:not([hidden])")
+    assert page.text_content("#operator-name") == f"{TEACHER} (teach)"
+    tab(page, "run")
+    for button in ("#run-load", "#run-clear", "#run-not-clear", "#run-arm", "#run-start"):
+        assert page.is_disabled(button), button
+        assert page.get_attribute(button, "title") == "needs role run"
+    assert page.is_enabled("#run-stop") and page.is_enabled("#run-disarm") and page.is_enabled("#demo-start")
+    shot(page, "09-teach-role")

@@ -10,11 +10,13 @@ from pbdcell_ui.accounts import hash_password
 from tests.conftest import free_port, wait_for_port
 
 OPERATOR, PASSWORD = "alice", "weld-it-right"
+TEACHER, TEACHER_PASSWORD = "tina", "show-it-twice"  # role teach: may not make the robot move
 
 
 def write_accounts(directory: Path) -> Path:
     path = directory / "accounts.toml"
-    path.write_text(f'[accounts.{OPERATOR}]\npassword = "{hash_password(PASSWORD)}"\n')
+    path.write_text(f'[accounts.{OPERATOR}]\npassword = "{hash_password(PASSWORD)}"\n'
+                    f'[accounts.{TEACHER}]\npassword = "{hash_password(TEACHER_PASSWORD)}"\nrole = "teach"\n')
     return path
 
 

@@ -37,14 +37,20 @@ ctx.act = async (label, fn) => {
 };
 
 // ---- login
-function setOperator(name) {
+// Roles in rising order, as the UI service checks them (accounts.py): a button with
+// data-role="run" stays off for a "teach" operator; the service refuses the command anyway.
+const ROLES = ["teach", "run"];
+
+function setOperator(name, role) {
   ctx.operator = name;
   document.getElementById("login-form").hidden = !!name;
   document.getElementById("logged-in").hidden = !name;
-  document.getElementById("operator-name").textContent = name || "";
+  document.getElementById("operator-name").textContent = name ? `${name} (${role})` : "";
   for (const button of document.querySelectorAll(".needs-login")) {
-    button.disabled = !name;
-    button.title = name ? "" : "log in as an operator to do this";
+    const needed = button.dataset.role || "teach";
+    const allowed = !!name && ROLES.indexOf(role) >= ROLES.indexOf(needed);
+    button.disabled = !allowed;
+    button.title = allowed ? "" : name ? `needs role ${needed}` : "log in as an operator to do this";
   }
 }
 
@@ -53,7 +59,7 @@ document.getElementById("login-form").addEventListener("submit", async (event) =
   const operator = document.getElementById("login-operator").value;
   const password = document.getElementById("login-password").value;
   const result = await ctx.act("log in", () => post("/api/login", { operator, password }));
-  if (result) { document.getElementById("login-password").value = ""; setOperator(result.operator); }
+  if (result) { document.getElementById("login-password").value = ""; setOperator(result.operator, result.role); }
 });
 document.getElementById("logout").addEventListener("click", async () => {
   await ctx.act("log out", () => post("/api/logout"));
@@ -189,7 +195,7 @@ store.onChange((what) => {
 async function start() {
   const state = await get("/api/state");
   document.getElementById("cell-id").textContent = `cell ${state.cell_id}`;
-  setOperator(state.operator);
+  setOperator(state.operator, state.role);
   for (const page of Object.values(pages)) page.init(ctx);
   store.connect();
   renderHealth();
