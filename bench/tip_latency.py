@@ -6,12 +6,14 @@ of the datagram to this subscriber's receive time, same host clock) and losses, 
 120 Hz and at 1 kHz. The figure to beat: p99 under 2 ms at 120 Hz, and 1 kHz sustained
 for 60 s with no frame lost.
 
-    .venv/bin/python bench/tip_latency.py [--seconds-120 20] [--seconds-1k 60] [--zenohd PATH]
+    .venv/bin/python bench/tip_latency.py [--seconds-120 20] [--seconds-1k 60] [--zenohd PATH] [--whole-cell]
 
 With `--zenohd` (the official router, e.g. from `cargo install zenohd --version 1.10.2`)
 each rate runs twice, through `pbdcell router` and through zenohd, side by side. Each run is
 followed by plain Zenoh over the same two router passes (bench/zenoh_two_hops.py: the
 machine's floor) and the ratio of the two p99s: what pbdcell adds to what Zenoh costs here.
+`--whole-cell` also runs calibrator, planner and the UI (the cell's other subscribers of frames
+and tips), as a cell server does.
 """
 from __future__ import annotations
 
@@ -40,7 +42,7 @@ def free_port(kind=socket.SOCK_STREAM) -> int:
         return s.getsockname()[1]
 
 
-def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
+def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: bool = False) -> dict:
     router_port, natnet_port = free_port(), free_port(socket.SOCK_DGRAM)
     endpoint = f"tcp/127.0.0.1:{router_port}"
     env = {**os.environ, "PBD_CELL_ID": "bench", "PBD_ZENOH_CONNECT": endpoint}
@@ -83,6 +85,10 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
             for name, handler, direct in (("mocap_frames", on_frame, True), ("tip_pose", on_tip, True),
                                           ("tracker_status", on_status, False))]
     start("tracker")
+    if whole_cell:  # the other consumers of frames and tips, as `pbdcell up` runs them
+        start("calibrator", "--db-path", os.path.join(logs, "calibrator.sqlite"))
+        start("planner", "--db-path", os.path.join(logs, "planner.sqlite"))
+        start("ui", "--port", str(free_port()))
     start("capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1", "--interface", "127.0.0.1",
           "--command-port", str(natnet_port))
     time.sleep(2.0)
@@ -112,7 +118,7 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
     slowest = sorted(zip(latency_ms[warm:], received[warm:]), reverse=True)[:5]
     tracker = statuses[-1] if statuses else {}
     return {
-        "router": "zenohd" if zenohd else "pbdcell router", "rate_hz": rate_hz, "frames_published": len(frames_seq_), "tips_received": len(tips_seq_),
+        "router": ("zenohd" if zenohd else "pbdcell router") + (", whole cell" if whole_cell else ""), "rate_hz": rate_hz, "frames_published": len(frames_seq_), "tips_received": len(tips_seq_),
         "frames_missing_on_bus": (frames_seq_[-1] - frames_seq_[0] + 1 - len(frames_seq_)) if frames_seq_ else None,
         "tips_missing_on_bus": (tips_seq_[-1] - tips_seq_[0] + 1 - len(tips_seq_)) if tips_seq_ else None,
         "tracker_frames": tracker.get("frames"), "tracker_rejected": tracker.get("rejected"),
@@ -144,12 +150,14 @@ def main() -> None:
     parser.add_argument("--seconds-1k", type=float, default=60.0)
     parser.add_argument("--zenohd", help="path of a zenohd binary to compare with")
     parser.add_argument("--no-floor", action="store_true", help="skip the plain-Zenoh runs")
+    parser.add_argument("--whole-cell", action="store_true",
+                        help="also run calibrator, planner and UI, which subscribe to frames and tips too")
     args = parser.parse_args()
     for rate, seconds in ((120.0, args.seconds_120), (1000.0, args.seconds_1k)):
         if seconds <= 0:
             continue
         for router in ([None, args.zenohd] if args.zenohd else [None]):
-            ours = run(rate, seconds, router)
+            ours = run(rate, seconds, router, whole_cell=args.whole_cell)
             report(ours)
             if not args.no_floor:
                 floor = two_hops.run(rate, seconds, router)
