@@ -193,6 +193,26 @@ def test_a_sharp_corner_traced_without_slowing_down_is_not_cut():
     assert errors[True] < 0.4 and errors[False] > 3 * errors[True]
 
 
+@pytest.mark.parametrize("speed_mm_s", [10.0, 30.0, 50.0])
+def test_right_angle_corners_stay_near_the_tolerance_over_thirty_demonstrations(speed_mm_s):
+    # Worst two-sided error within 3 mm of either corner; before the per-axis noise units, the
+    # change-point corner, the weak-ratio rule and the corner vertex: 0.31 / 0.17 / 0.25 mm.
+    truth = SeamPath([Line((0, 0, 0), (80, 0, 0)), Line((80, 0, 0), (80, 60, 0)), Line((80, 60, 0), (0, 60, 0))])
+    corners = np.array([[80.0, 0, 0], [80.0, 60, 0]])
+
+    def near_corner(points):
+        return np.min(np.linalg.norm(points[:, None] - corners[None], axis=2), axis=1) < 3.0
+
+    worst = 0.0
+    for seed in range(30):
+        script = DemoScript(start=(0, 0, 100), seed=seed).demonstrate(truth, speed_mm_s=speed_mm_s, unevenness=0.3)
+        programmed = programmed_seams(plan_of(render(script, seed=200 + seed)))["seam-1"]
+        along_plan, along_truth = sample_primitives(list(programmed.elements), 0.1), truth.sample(0.1)
+        worst = max(worst, truth.distance_to(along_plan[near_corner(along_plan)]).max(),
+                    programmed.distance_to(along_truth[near_corner(along_truth)]).max())
+    assert worst < 0.25, worst
+
+
 def test_programmed_geometry_needs_a_move_before_the_seam():
     demo = render(DemoScript(start=(0, 0, 100)).demonstrate(straight_seam((0, 0, 0), (60, 0, 0))))
     plan = plan_of(demo)

@@ -125,3 +125,14 @@ def test_fast_corners_with_mocap_noise_stay_within_a_few_hundredths():
             smoothed = smoothed_positions(resample_uniform(t, corner + noise, 0.5), 0.5)
             worst = max(worst, np.linalg.norm((smoothed - corner)[200:-200, :2], axis=1).max())
         assert worst < 0.03, (speed, worst)
+
+
+def test_a_corner_between_two_samples_keeps_its_tip():
+    # The chord between the samples either side would cut it by up to half a sample's travel
+    # (0.21 mm at 50 mm/s); the sample nearer to it moves onto where the two sides meet.
+    t = np.arange(0, 4, 1 / 120)
+    turn = 2.0 + 0.5 / 120
+    for speed in (30.0, 50.0):
+        corner = np.column_stack([speed * np.minimum(t, turn), speed * np.maximum(t - turn, 0), np.zeros_like(t)])
+        smoothed = smoothed_positions(resample_uniform(t, corner, 0.5), 0.5)
+        assert np.linalg.norm(smoothed - [speed * turn, 0, 0], axis=1).min() < 0.01, speed

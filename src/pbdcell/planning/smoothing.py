@@ -102,6 +102,12 @@ MAX_WIDENING = 2
 # A centred fit this many times worse (residual per degree of freedom) than a one-sided
 # one straddles a corner; pure noise keeps the ratio near 1.
 CORNER_RATIO = 3.0
+# A weaker ratio still marks a corner where the centred residual also stands out from the
+# run's (a slow corner under hand wander, which inflates both residuals alike).
+WEAK_CORNER_RATIO = 1.5
+RESIDUAL_PEAK = 6.0
+# Both sides of a corner move: the slower at least this fraction of the faster's speed.
+MOVING_SIDES = 0.3
 
 
 def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window: int, order: int,
@@ -112,9 +118,11 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
     centred polynomial can follow: it cuts the corner by a good part of a millimetre.
     Where the centred fit's residual per degree of freedom is more than CORNER_RATIO
     times that of a one-sided fit of `side_order` (the window ending at the point, or the
-    one starting there), a corner spoils it: the point takes the one-sided fit on its
-    own side of the corner (at measured samples only). Elsewhere this is exactly
-    `local_polynomial`.
+    one starting there), or more than WEAK_CORNER_RATIO times and RESIDUAL_PEAK times
+    the run's typical residual with both sides moving, a corner spoils it: the point
+    takes the one-sided fit on its own side of the corner (at measured samples only),
+    and the sample nearest the corner moves onto the meeting point of the two sides.
+    Elsewhere this is exactly `local_polynomial`.
 
     The residuals are compared in units of each axis's own white noise: summed in
     millimetres, the camera's depth axis (ten times noisier than the others) would
@@ -141,8 +149,20 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
 
     ending, ending_noise = shifted(at_end, half), shifted(side_noise, half)
     starting, starting_noise = shifted(at_start, -half), shifted(side_noise, -half)
-    with np.errstate(invalid="ignore"):
-        corner = centred_noise > CORNER_RATIO * np.fmin(ending_noise, starting_noise)
+    powers = np.arange(side_order + 1)
+    end_slope = shifted((side * powers[None, :, None]).sum(axis=1), half)
+    start_slope = shifted((side * (powers * (-1.0) ** (powers - 1))[None, :, None]).sum(axis=1), -half)
+    # The run's typical centred residual, in noise units (1 for white noise alone; more where
+    # the hand wanders); never below the white noise itself.
+    finite = centred_noise[np.isfinite(centred_noise)]
+    typical = max(float(np.median(finite)) if finite.size else 1.0, 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = centred_noise / np.fmin(ending_noise, starting_noise)
+        end_speed, start_speed = np.linalg.norm(end_slope, axis=1), np.linalg.norm(start_slope, axis=1)
+        moving = np.fmin(end_speed, start_speed) >= MOVING_SIDES * np.fmax(end_speed, start_speed)
+        # (The weak rule leaves starts and stops alone: there the one-sided fit only adds noise.)
+        corner = (ratio > CORNER_RATIO) | ((ratio > WEAK_CORNER_RATIO) & (centred_noise > RESIDUAL_PEAK * typical)
+                                           & moving)
     # Within each stretch a corner spoils, the corner is the split where the window ending
     # there and the one starting after it fit best together (a change point: much sharper
     # than the peak of the centred residual, which is flat over a few samples, and each
@@ -151,17 +171,51 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
     # by the smaller residual per point instead lets a window with the corner at its far
     # end win by chance, and an end evaluation is most sensitive to its end samples.)
     best = np.full_like(smoothed, np.nan)
+    apexes = []
     for first, last in _runs(corner):
         apex = _corner_index(first, last, centred_noise, ending_noise, starting_noise)
-        for side, side_noise_here, span in ((ending, ending_noise, slice(first, apex + 1)),
-                                            (starting, starting_noise, slice(apex + 1, last + 1))):
+        apexes.append(apex)
+        for one_sided, one_sided_noise, span in ((ending, ending_noise, slice(first, apex + 1)),
+                                                 (starting, starting_noise, slice(apex + 1, last + 1))):
             with np.errstate(invalid="ignore"):
-                clean = centred_noise[span] > CORNER_RATIO * side_noise_here[span]
-            best[span][clean] = side[span][clean]
+                clean = centred_noise[span] > WEAK_CORNER_RATIO * one_sided_noise[span]
+            best[span][clean] = one_sided[span][clean]
     # Only at measured samples: inside an occlusion a one-sided fit would extrapolate.
-    use = np.all(np.isfinite(best), axis=1) & weights.astype(bool)
+    measured = weights.astype(bool)
+    use = np.all(np.isfinite(best), axis=1) & measured
     smoothed[use] = best[use]
+    _place_corners(smoothed, apexes, use, end_slope, start_slope)
     return smoothed
+
+
+def _place_corners(smoothed: np.ndarray, apexes: list[int], use: np.ndarray, end_slope: np.ndarray,
+                   start_slope: np.ndarray) -> None:
+    """In place: each corner falls between two samples, and the chord between them cuts it
+    (by up to half a sample's travel), so the sample nearer to it moves onto the meeting
+    point of the two sides' tangents."""
+    for apex in apexes:
+        if apex + 1 >= len(smoothed) or not (use[apex] and use[apex + 1]):
+            continue
+        point = _tangents_meet(smoothed[apex], end_slope[apex], smoothed[apex + 1], start_slope[apex + 1])
+        if point is not None:
+            before, after = np.linalg.norm(point - smoothed[apex]), np.linalg.norm(point - smoothed[apex + 1])
+            smoothed[apex if before <= after else apex + 1] = point
+
+
+def _tangents_meet(p: np.ndarray, dp: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray | None:
+    """Midpoint of the closest approach of the lines p + a dp and q + b dq, when it lies
+    between them (within two sample spacings of both); None for near-parallel tangents,
+    and where one side hardly moves."""
+    gap, speed_p, speed_q = float(np.linalg.norm(q - p)), float(np.linalg.norm(dp)), float(np.linalg.norm(dq))
+    if gap == 0 or min(speed_p, speed_q) < MOVING_SIDES * max(speed_p, speed_q):
+        return None  # a start or a stop: the resting side has no direction to meet
+    u, v = dp / speed_p, dq / speed_q
+    if abs(float(u @ v)) > np.cos(np.radians(20)):
+        return None
+    (a, b), *_ = np.linalg.lstsq(np.column_stack([u, -v]), q - p, rcond=None)
+    if not (0 <= a <= 2 * gap and -2 * gap <= b <= 0):
+        return None
+    return 0.5 * (p + a * u + q + b * v)
 
 
 def _corner_index(first: int, last: int, centred_noise: np.ndarray, ending_noise: np.ndarray,
