@@ -2,10 +2,14 @@
 
 Only the listener and the path of the credentials dictionary differ from the container:
 the same users, the same access-control rules, enforced by the same Zenoh router code.
+By default the router is `pbdcell router`; PBD_TEST_ZENOHD=/path/to/zenohd runs the same
+tests against the official router binary instead (not in CI: it has to be built first,
+`cargo install zenohd --version 1.10.2 --locked`).
 """
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -46,10 +50,14 @@ class SecuredRouter:
                 "PBD_ZENOH_PASSWORD_FILE": str(self.secrets_dir / f"{user}.password")}
 
 
-def loopback_config(dictionary: Path) -> str:
+CONTAINER_LISTENER = "tcp/0.0.0.0:7447"
+
+
+def loopback_config(dictionary: Path, endpoint: str) -> str:
     text = ROUTER_CONFIG.read_text()
     assert CONTAINER_DICTIONARY in text, "the router config no longer names the mounted dictionary"
-    return text.replace(CONTAINER_DICTIONARY, str(dictionary))
+    assert CONTAINER_LISTENER in text, "the router config no longer listens where the container does"
+    return text.replace(CONTAINER_DICTIONARY, str(dictionary)).replace(CONTAINER_LISTENER, endpoint)
 
 
 @pytest.fixture(scope="module")
@@ -59,12 +67,14 @@ def secured_router(tmp_path_factory):
     subprocess.run([sys.executable, str(REPO / "docker" / "make_secrets.py"), str(secrets_dir)],
                    check=True, capture_output=True)
     config = work / "cell-router.json5"
-    config.write_text(loopback_config(secrets_dir / "router_credentials"))
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
+    config.write_text(loopback_config(secrets_dir / "router_credentials", endpoint))
     log = open(work / "router.log", "wb")
-    proc = subprocess.Popen([sys.executable, "-m", "pbdcell", "router", "--listen", endpoint, "--config", str(config)],
-                            stdout=log, stderr=subprocess.STDOUT)
+    zenohd = os.environ.get("PBD_TEST_ZENOHD")
+    command = ([zenohd, "--config", str(config)] if zenohd else
+               [sys.executable, "-m", "pbdcell", "router", "--listen", endpoint, "--config", str(config)])
+    proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
     try:
         wait_for_port(port)
         yield SecuredRouter(endpoint, secrets_dir)
