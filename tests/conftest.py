@@ -31,6 +31,16 @@ def wait_for_port(port: int, timeout_s: float = 15.0) -> None:
     raise TimeoutError(f"nothing listens on 127.0.0.1:{port}")
 
 
+class ManualClock:
+    """A clock the test moves by hand (`clock.now += dt`), for code that takes a clock."""
+
+    def __init__(self, now: float = 1000.0) -> None:
+        self.now = now
+
+    def __call__(self) -> float:
+        return self.now
+
+
 class Processes:
     """Child processes of a test, stopped with SIGTERM (then SIGKILL) at the end."""
 

@@ -1,16 +1,9 @@
 from pbdcell.bus.recent import RecentWindow
-
-
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
+from tests.conftest import ManualClock
 
 
 def test_only_the_last_span_counts():
-    clock = FakeClock()
+    clock = ManualClock(100.0)
     window = RecentWindow(1.0, clock)
     for k in range(5):
         window.add(k)
@@ -21,7 +14,7 @@ def test_only_the_last_span_counts():
 
 
 def test_events_without_values_count_as_a_rate():
-    clock = FakeClock()
+    clock = ManualClock(100.0)
     window = RecentWindow(1.0, clock)
     for _ in range(256):       # two seconds at 128 Hz (exact in binary), read at the last event
         clock.now += 1 / 128

@@ -4,6 +4,7 @@ import json
 import pytest
 
 from pbdcell_ui.accounts import Account, AccountsError, Sessions, hash_password, may, parse_accounts, verify_password
+from tests.conftest import ManualClock
 
 
 def test_hash_verifies_only_its_password_and_is_salted():
@@ -43,16 +44,8 @@ def test_bad_accounts_files_say_what_is_wrong(text, problem):
         parse_accounts(text)
 
 
-class Clock:
-    def __init__(self):
-        self.now = 1000.0
-
-    def __call__(self):
-        return self.now
-
-
 def test_sessions_log_in_and_expire():
-    clock = Clock()
+    clock = ManualClock()
     sessions = Sessions({"alice": Account(hash_password("pw"), "teach")}, ttl_s=60.0, clock=clock)
     assert sessions.login("alice", "wrong") is None
     assert sessions.login("mallory", "pw") is None
@@ -67,7 +60,7 @@ def test_sessions_log_in_and_expire():
 
 
 def test_logout_ends_the_session():
-    sessions = Sessions({"alice": Account(hash_password("pw"))}, ttl_s=60.0, clock=Clock())
+    sessions = Sessions({"alice": Account(hash_password("pw"))}, ttl_s=60.0, clock=ManualClock())
     session_id, _ = sessions.login("alice", "pw")
     sessions.logout(session_id)
     assert sessions.get(session_id) is None

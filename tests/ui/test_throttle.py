@@ -1,17 +1,10 @@
 """Failed logins: a name (or an address) is refused for a while after too many failures."""
 from pbdcell_ui.throttle import LoginThrottle
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.now = 1000.0
-
-    def __call__(self) -> float:
-        return self.now
+from tests.conftest import ManualClock
 
 
 def test_the_fifth_failure_locks_the_name_for_the_lockout():
-    clock = Clock()
+    clock = ManualClock()
     throttle = LoginThrottle(max_failures=5, window_s=300, lockout_s=60, clock=clock)
     for _ in range(4):
         throttle.failed(["operator:alice"])
@@ -26,7 +19,7 @@ def test_the_fifth_failure_locks_the_name_for_the_lockout():
 
 
 def test_failures_older_than_the_window_do_not_count_and_success_forgets():
-    clock = Clock()
+    clock = ManualClock()
     throttle = LoginThrottle(max_failures=3, window_s=10, lockout_s=60, clock=clock)
     throttle.failed(["a"])
     throttle.failed(["a"])
