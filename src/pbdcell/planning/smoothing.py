@@ -136,8 +136,12 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
     half = window // 2
     # The window ending at i is the one centred at i - half, evaluated at its end u = +1;
     # the window starting at i is centred at i + half, evaluated at u = -1.
+    # Slopes likewise: d/du of sum c_k u^k is sum k c_k u^(k-1).
+    powers = np.arange(side_order + 1)
     at_end = side.sum(axis=1)
-    at_start = (side * (-1.0) ** np.arange(side_order + 1)[None, :, None]).sum(axis=1)
+    at_start = (side * ((-1.0) ** powers)[None, :, None]).sum(axis=1)
+    end_slope_here = (side * powers[None, :, None]).sum(axis=1)
+    start_slope_here = (side * (powers * (-1.0) ** (powers - 1))[None, :, None]).sum(axis=1)
 
     def shifted(array: np.ndarray, by: int) -> np.ndarray:
         out = np.full_like(array, np.nan)
@@ -149,9 +153,7 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
 
     ending, ending_noise = shifted(at_end, half), shifted(side_noise, half)
     starting, starting_noise = shifted(at_start, -half), shifted(side_noise, -half)
-    powers = np.arange(side_order + 1)
-    end_slope = shifted((side * powers[None, :, None]).sum(axis=1), half)
-    start_slope = shifted((side * (powers * (-1.0) ** (powers - 1))[None, :, None]).sum(axis=1), -half)
+    end_slope, start_slope = shifted(end_slope_here, half), shifted(start_slope_here, -half)
     # The run's typical centred residual, in noise units (1 for white noise alone; more where
     # the hand wanders); never below the white noise itself.
     finite = centred_noise[np.isfinite(centred_noise)]
@@ -181,8 +183,7 @@ def corner_preserving_polynomial(values: np.ndarray, weights: np.ndarray, window
                 clean = centred_noise[span] > WEAK_CORNER_RATIO * one_sided_noise[span]
             best[span][clean] = one_sided[span][clean]
     # Only at measured samples: inside an occlusion a one-sided fit would extrapolate.
-    measured = weights.astype(bool)
-    use = np.all(np.isfinite(best), axis=1) & measured
+    use = np.all(np.isfinite(best), axis=1) & weights.astype(bool)
     smoothed[use] = best[use]
     _place_corners(smoothed, apexes, use, end_slope, start_slope)
     return smoothed
