@@ -144,6 +144,17 @@ PLAN_SCHEMA: dict = {
 }
 
 
+def derived_schema(base: dict, schema_id: str, format_version: int, title: str) -> dict:
+    """A copy of `base` as the schema of another plan format: its own id, title, and the
+    `schema` and `version` constants a plan of that format carries (the caller adds what changed)."""
+    schema = copy.deepcopy(base)
+    schema["$id"] = schema_id
+    schema["title"] = title
+    schema["properties"]["schema"] = {"const": schema_id}
+    schema["properties"]["version"] = {"const": format_version}
+    return schema
+
+
 def plan_schema(version: int = 1) -> dict:
     """The plan JSON Schema of format `version` (a fresh copy: callers may modify it)."""
     if version == 2:

@@ -20,7 +20,7 @@ import jsonschema
 
 from pbdcell.planning.defaults import TRAVEL_ANGLE_DEG, WORK_ANGLE_DEG
 from pbdcell.planning.plan_schema import (PLAN_SCHEMA, PLAN_SCHEMA_ID, PlanError, _check_against, _check_seam_references,
-                                         check_numbers)
+                                         check_numbers, derived_schema)
 from pbdcell.welding.joints import SIDES
 from pbdcell.welding.schedules import (JOB_RANGE, JOINT_TYPES, MODES, NAME_PATTERN, NUMBERS, WEAVE_PATTERNS,
                                        ScheduleError, ScheduleLibrary, WeldSchedule)
@@ -108,11 +108,8 @@ WELD_SCHEMA = {
 
 
 def _v2_schema() -> dict:
-    schema = copy.deepcopy(PLAN_SCHEMA)
-    schema["$id"] = PLAN_V2_SCHEMA_ID
-    schema["title"] = "pbdcell program plan, format v2 (welding)"
-    schema["properties"]["schema"] = {"const": PLAN_V2_SCHEMA_ID}
-    schema["properties"]["version"] = {"const": PLAN_V2_FORMAT_VERSION}
+    schema = derived_schema(PLAN_SCHEMA, PLAN_V2_SCHEMA_ID, PLAN_V2_FORMAT_VERSION,
+                            "pbdcell program plan, format v2 (welding)")
     schema["required"] = [*schema["required"], "schedules"]
     schema["properties"]["schedules"] = {"type": "object", "additionalProperties": SCHEDULE_SCHEMA,
                                          "description": "every schedule a seam names, by name, in full"}

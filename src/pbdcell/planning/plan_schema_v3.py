@@ -22,7 +22,7 @@ import jsonschema
 import numpy as np
 
 from pbdcell.planning.orientation import quat_from_zyz
-from pbdcell.planning.plan_schema import PlanError, _check_against
+from pbdcell.planning.plan_schema import PlanError, _check_against, derived_schema
 from pbdcell.planning.plan_schema_v2 import PLAN_V2_SCHEMA, validate_plan_v2
 
 PLAN_V3_SCHEMA_ID = "https://pbdcell.org/schemas/plan-v3.schema.json"
@@ -54,11 +54,8 @@ def _v3_move(move_v2: dict) -> dict:
 
 
 def _v3_schema() -> dict:
-    schema = copy.deepcopy(PLAN_V2_SCHEMA)
-    schema["$id"] = PLAN_V3_SCHEMA_ID
-    schema["title"] = "pbdcell program plan, format v3 (units in names, vendor-neutral orientation)"
-    schema["properties"]["schema"] = {"const": PLAN_V3_SCHEMA_ID}
-    schema["properties"]["version"] = {"const": PLAN_V3_FORMAT_VERSION}
+    schema = derived_schema(PLAN_V2_SCHEMA, PLAN_V3_SCHEMA_ID, PLAN_V3_FORMAT_VERSION,
+                            "pbdcell program plan, format v3 (units in names, vendor-neutral orientation)")
     schema["properties"]["moves"]["items"] = _v3_move(schema["properties"]["moves"]["items"])
     # The welding data is optional (a pen plan has none), but both or neither.
     schema["required"] = [key for key in schema["required"] if key != "schedules"]

@@ -62,7 +62,7 @@ from pbdcell.robot.comau import ComauArm
 from pbdcell.robot.executed import executed_samples
 from pbdcell.robot.joint_motion import CellKinematics, JointPath
 from pbdcell.robot.kinematics import KinematicsError
-from pbdcell.robot.sim_link import DelayedReceiver
+from pbdcell.robot.sim_link import DelayedReceiver, receive_chunk
 from pbdcell.simulation.power_source import PowerSource, PowerSourceFaults
 from pbdcell.welding.wiring import WeldWiring, load_wiring
 
@@ -140,12 +140,9 @@ class _SocketLun:
             return
         while True:
             self.controller.poll()
-            try:
-                data = self.connection.recv(65536)
-            except socket.timeout:
+            data = receive_chunk(self.connection)
+            if data is None:
                 continue
-            except OSError:
-                data = b""
             if not data:
                 self.disconnect("link lost")
                 raise PdlRuntimeError(E_READ, "the peer closed the connection")

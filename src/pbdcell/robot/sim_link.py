@@ -15,6 +15,17 @@ import threading
 import time
 
 
+def receive_chunk(connection: socket.socket) -> bytes | None:
+    """What the socket has (b"" once the peer closed or the link broke), None on its timeout:
+    the caller polls (HOLD, shutdown) and asks again."""
+    try:
+        return connection.recv(65536)
+    except socket.timeout:
+        return None
+    except OSError:
+        return b""
+
+
 class DelayedReceiver:
     def __init__(self, connection: socket.socket, delay_s: float):
         self.connection, self.delay_s = connection, float(delay_s)
@@ -25,12 +36,9 @@ class DelayedReceiver:
 
     def _receive(self) -> None:
         while True:
-            try:
-                data = self.connection.recv(65536)
-            except socket.timeout:
+            data = receive_chunk(self.connection)
+            if data is None:
                 continue
-            except OSError:
-                data = b""
             with self._ready:
                 self._chunks.append((time.monotonic() + self.delay_s, data))
                 self._ready.notify_all()
