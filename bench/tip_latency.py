@@ -8,14 +8,20 @@ router passes measured in the same run, and 1 kHz sustained for 60 s with no sam
 (lost: Motive frame numbers between the first and the last that never reached this
 subscriber as a frame, and frames seen without their tip).
 
+The floor runs *beside* the cell, in the same seconds and through the same router: plain
+Zenoh's source and relay processes (bench/zenoh_two_hops.py) at the same rate, timed by this
+subscriber too. On a shared VM the scheduling jitter changes from one half-minute to the next,
+so a floor measured before or after the cell would compare two different machines. The
+difference of the two p99s comes with a 95 % interval from a block bootstrap (1 s blocks of
+both streams drawn together, so a slow second counts against both).
+
     .venv/bin/python bench/tip_latency.py [--seconds-120 20] [--seconds-1k 60] [--zenohd PATH] [--whole-cell]
 
 With `--zenohd` (the official router, e.g. from `cargo install zenohd --version 1.10.2`)
-each rate runs twice, through `pbdcell router` and through zenohd, side by side. Each run is
-followed by plain Zenoh over the same two router passes (bench/zenoh_two_hops.py: the
-machine's floor) and the ratio of the two p99s: what pbdcell adds to what Zenoh costs here.
+each rate runs twice, through `pbdcell router` and through zenohd, side by side.
 `--whole-cell` also runs calibrator, planner and the UI (the cell's other subscribers of frames
-and tips), as a cell server does.
+and tips), as a cell server does. `--floor-after` measures the floor after the cell instead
+(the earlier method), for comparison.
 """
 from __future__ import annotations
 
@@ -45,7 +51,50 @@ def free_port(kind=socket.SOCK_STREAM) -> int:
         return s.getsockname()[1]
 
 
-def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: bool = False) -> dict:
+def p99_difference(ours_ms: np.ndarray, ours_at_s: np.ndarray, floor_ms: np.ndarray, floor_at_s: np.ndarray,
+                   *, draws: int = 2000, seed: int = 0) -> tuple[float, float, float]:
+    """p99(ours) - p99(floor) and its 95 % interval: whole seconds of the run drawn with
+    replacement, the same seconds for both streams (their jitter is the machine's, shared)."""
+    start = min(ours_at_s.min(), floor_at_s.min())
+    ours_second = (ours_at_s - start).astype(int)
+    floor_second = (floor_at_s - start).astype(int)
+    seconds = np.union1d(ours_second, floor_second)
+    ours_by = {s: ours_ms[ours_second == s] for s in seconds}
+    floor_by = {s: floor_ms[floor_second == s] for s in seconds}
+    rng = np.random.default_rng(seed)
+    samples = []
+    for _ in range(draws):
+        picked = rng.choice(seconds, size=len(seconds))
+        ours = np.concatenate([ours_by[s] for s in picked])
+        floor = np.concatenate([floor_by[s] for s in picked])
+        if len(ours) and len(floor):
+            samples.append(np.percentile(ours, 99) - np.percentile(floor, 99))
+    low, high = np.percentile(samples, [2.5, 97.5])
+    return float(np.percentile(ours_ms, 99) - np.percentile(floor_ms, 99)), float(low), float(high)
+
+
+# Where the floor's timestamps go in each frame period: three quarters after a Motive frame, when
+# the cell has handled it (its p99 is well under a quarter period) and before the simulated
+# Motive builds the next (half a period before it is due). Neither stream then waits for the
+# other's work, and both share every second of the machine's own jitter.
+FLOOR_PHASE = 0.75
+
+
+def floor_phase_ns(frames_raw: list, rate_hz: float, *, wait_s: float = 10.0) -> int:
+    """The wall-clock grid of the floor's source: the simulated Motive's frame grid (its frames'
+    receive times, frame number k due at start + k / rate) shifted by FLOOR_PHASE of a period."""
+    deadline = time.monotonic() + wait_s
+    while len(frames_raw) < 30 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    period_ns = 1e9 / rate_hz
+    # the earliest receive time on the grid is the one least delayed by the cell: the grid itself
+    grid_ns = min(message["receive_time_ns"] - message["frame"] * period_ns
+                  for message in (MOCAP_FRAME.decode(payload) for _, payload in list(frames_raw)[:30]))
+    return int(grid_ns + FLOOR_PHASE * period_ns)
+
+
+def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: bool = False,
+        floor_beside: bool = True) -> dict:
     router_port, natnet_port = free_port(), free_port(socket.SOCK_DGRAM)
     endpoint = f"tcp/127.0.0.1:{router_port}"
     env = {**os.environ, "PBD_CELL_ID": "bench", "PBD_ZENOH_CONNECT": endpoint}
@@ -80,6 +129,11 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: b
     def on_status(sample):
         statuses.append(TRACKER_STATUS.decode(sample.payload.to_bytes()))
 
+    floor_raw: list[tuple[int, bytes]] = []
+
+    def on_floor(sample):
+        floor_raw.append((time.time_ns(), sample.payload.to_bytes()))
+
     session = zenoh.open(BusConfig(cell_id="bench", connect=(endpoint,)).zenoh_config_object())
     # The subscriber takes each sample on Zenoh's own receive thread (no hand-off to a Python thread
     # of its own), so the figure is the cell's latency, not this process's thread scheduling.
@@ -87,6 +141,10 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: b
                                        zenoh.handlers.Callback(handler, indirect=not direct))
             for name, handler, direct in (("mocap_frames", on_frame, True), ("tip_pose", on_tip, True),
                                           ("tracker_status", on_status, False))]
+    if floor_beside:  # plain Zenoh's relay and, with the simulated Motive, its source: same router, same seconds
+        subs.append(session.declare_subscriber(two_hops.RELAYED_KEY, zenoh.handlers.Callback(on_floor, indirect=False)))
+        procs.append(subprocess.Popen([sys.executable, two_hops.__file__, "--role", "relay", "--endpoint", endpoint],
+                                      stdout=open(os.path.join(logs, "floor-relay.log"), "wb"), stderr=subprocess.STDOUT))
     start("tracker")
     if whole_cell:  # the other consumers of frames and tips, as `pbdcell up` runs them
         start("calibrator", "--db-path", os.path.join(logs, "calibrator.sqlite"))
@@ -98,6 +156,11 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: b
     frames_total = int(rate_hz * (seconds + 2.0))
     sim = start("sim", "--scenario", "idle", "--no-faults", "--unicast", "--rate-hz", str(rate_hz),
                 "--command-port", str(natnet_port), "--frames", str(frames_total))
+    if floor_beside:
+        procs.append(subprocess.Popen(
+            [sys.executable, two_hops.__file__, "--role", "source", "--endpoint", endpoint, "--rate-hz", str(rate_hz),
+             "--count", str(int(rate_hz * seconds)), "--phase-ns", str(floor_phase_ns(frames_raw, rate_hz))],
+            stdout=open(os.path.join(logs, "floor-source.log"), "wb"), stderr=subprocess.STDOUT))
     sim.wait(seconds + 120)
     time.sleep(2.5)
     for sub in subs:
@@ -120,6 +183,17 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: b
     received = [message["receive_time_ns"] for _, message in tips]
     slowest = sorted(zip(latency_ms[warm:], received[warm:]), reverse=True)[:5]
     tracker = statuses[-1] if statuses else {}
+    floor = None
+    if floor_beside and len(floor_raw) > 2 * warm:
+        floor_at_ns = np.array([now for now, _ in floor_raw[warm:]])
+        floor_ms = (floor_at_ns - np.array([int(payload) for _, payload in floor_raw[warm:]])) / 1e6
+        tips_at_s = np.array([now for now, _ in tips[warm:]]) / 1e9
+        difference = p99_difference(steady, tips_at_s, floor_ms, floor_at_ns / 1e9)
+        floor = {"router": "zenohd" if zenohd else "pbdcell router", "rate_hz": rate_hz, "sent": int(rate_hz * seconds),
+                 "received": len(floor_raw), "samples": int(len(floor_ms)),
+                 "p50_ms": float(np.percentile(floor_ms, 50)), "p90_ms": float(np.percentile(floor_ms, 90)),
+                 "p99_ms": float(np.percentile(floor_ms, 99)), "max_ms": float(floor_ms.max()),
+                 "p99_above_floor_ms": difference}
     numbers = {message["frame"] for _, message in frames}
     tipped = {message["frame"] for _, message in tips}
     return {
@@ -134,7 +208,7 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: b
         "frame_p50_ms": float(np.percentile(frame_ms[warm:], 50)),
         "frame_p99_ms": float(np.percentile(frame_ms[warm:], 99)),
         "slowest": [(float(ms), float(capture_stage.get(received_ns, float("nan")))) for ms, received_ns in slowest],
-        "logs": logs,
+        "logs": logs, "floor": floor,
     }
 
 
@@ -159,6 +233,8 @@ def main() -> None:
     parser.add_argument("--seconds-1k", type=float, default=60.0)
     parser.add_argument("--zenohd", help="path of a zenohd binary to compare with")
     parser.add_argument("--no-floor", action="store_true", help="skip the plain-Zenoh runs")
+    parser.add_argument("--floor-after", action="store_true",
+                        help="measure plain Zenoh after the cell instead of beside it (the earlier method)")
     parser.add_argument("--whole-cell", action="store_true",
                         help="also run calibrator, planner and UI, which subscribe to frames and tips too")
     args = parser.parse_args()
@@ -166,15 +242,25 @@ def main() -> None:
         if seconds <= 0:
             continue
         for router in ([None, args.zenohd] if args.zenohd else [None]):
-            ours = run(rate, seconds, router, whole_cell=args.whole_cell)
+            beside = not (args.no_floor or args.floor_after)
+            ours = run(rate, seconds, router, whole_cell=args.whole_cell, floor_beside=beside)
             report(ours)
-            if not args.no_floor:
+            floor = ours["floor"]
+            if args.floor_after:
                 floor = two_hops.run(rate, seconds, router)
-                two_hops.report(floor)
-                above = ours["p99_ms"] - floor["p99_ms"]
-                print(f"   p99 pbdcell - plain Zenoh = {above:+.3f} ms (target <= {TARGET_ABOVE_FLOOR_MS} ms: "
-                      f"{'met' if above <= TARGET_ABOVE_FLOOR_MS else 'NOT met'}); p50 {ours['p50_ms'] - floor['p50_ms']:+.3f} ms; "
-                      f"p99 ratio {ours['p99_ms'] / floor['p99_ms']:.2f}")
+            if floor is None:
+                continue
+            print("   floor " + ("measured after the cell: " if args.floor_after else "beside the cell, same seconds: "),
+                  end="")
+            two_hops.report(floor)
+            above = ours["p99_ms"] - floor["p99_ms"]
+            interval = ""
+            if "p99_above_floor_ms" in floor:
+                _, low, high = floor["p99_above_floor_ms"]
+                interval = f" (95 % interval {low:+.3f} to {high:+.3f})"
+            print(f"   p99 pbdcell - plain Zenoh = {above:+.3f} ms{interval}, target <= {TARGET_ABOVE_FLOOR_MS} ms: "
+                  f"{'met' if above <= TARGET_ABOVE_FLOOR_MS else 'NOT met'}; p50 {ours['p50_ms'] - floor['p50_ms']:+.3f} ms; "
+                  f"p99 ratio {ours['p99_ms'] / floor['p99_ms']:.2f}")
 
 
 if __name__ == "__main__":

@@ -34,15 +34,21 @@ def client_session(endpoint: str) -> zenoh.Session:
     return zenoh.open(config)
 
 
-def source(endpoint: str, rate_hz: float, count: int) -> None:
+def source(endpoint: str, rate_hz: float, count: int, phase_ns: int | None = None) -> None:
+    """`count` timestamps at `rate_hz`; with `phase_ns`, on the wall-clock grid phase_ns + k / rate_hz
+    (bench/tip_latency.py puts the floor between the simulated Motive's frames that way)."""
     with client_session(endpoint) as session:
         publisher = session.declare_publisher(SOURCE_KEY, express=True)
         time.sleep(1.0)
-        period, next_at = 1.0 / rate_hz, time.monotonic()
+        period_ns = int(1e9 / rate_hz)
+        now_ns = time.time_ns()
+        if phase_ns is None:
+            phase_ns = now_ns
+        next_ns = phase_ns + (max(0, now_ns - phase_ns) // period_ns + 1) * period_ns
         for _ in range(count):
+            time.sleep(max(0.0, (next_ns - time.time_ns()) / 1e9))
             publisher.put(str(time.time_ns()).encode())
-            next_at += period
-            time.sleep(max(0.0, next_at - time.monotonic()))
+            next_ns += period_ns
         time.sleep(0.5)
 
 
@@ -113,11 +119,12 @@ def main() -> None:
     parser.add_argument("--endpoint")
     parser.add_argument("--rate-hz", type=float, default=120.0)
     parser.add_argument("--count", type=int, default=0)
+    parser.add_argument("--phase-ns", type=int, help="source: send on this wall-clock grid (ns since the epoch)")
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--zenohd", help="path of a zenohd binary to use as the router")
     args = parser.parse_args()
     if args.role == "source":
-        source(args.endpoint, args.rate_hz, args.count)
+        source(args.endpoint, args.rate_hz, args.count, args.phase_ns)
     elif args.role == "relay":
         relay(args.endpoint)
     else:

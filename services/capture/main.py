@@ -120,7 +120,7 @@ class Publishing:
         clock = (self.client.server or {}).get("clock_frequency_hz")
         message = mocap_frame_message(frame, seq=self.seq, source=self.source,
                                       receive_time_ns=receive_time_ns, clock_frequency_hz=clock)
-        self.frames.send(message)
+        self.frames.send(message, built=True)
         self.seq += 1
         done_ns = time.time_ns()
         latency = (done_ns - receive_time_ns) / 1e6 + (message["latency_s"] or 0.0) * 1e3

@@ -19,11 +19,11 @@ from pydantic import Field
 from pbdcell.bus.config import (ConfigError, NonNegativeInt, ServiceSettings, Text, add_setting_flags,
                                 load_bus_config, settings_from_args)
 from pbdcell.bus.contract import TIP_POSE, TOPICS, TRACKER_STATUS
+from pbdcell.bus.packed import unpack_vec3
 from pbdcell.bus.recent import RecentWindow
 from pbdcell.bus.service import running
 from pbdcell.errors import PbdError
 from pbdcell.geometry import quat_xyzw_from_matrix
-from pbdcell.mocap import frame_markers
 from pbdcell.tracking import default_pointer_model, load_pointer_model, tip_from_rigid_body, track_fit
 
 
@@ -72,7 +72,7 @@ class Tracker:
 
     def _marker_pose(self, frame: dict):
         # the frame's packed markers as an (N, 3) view; track_fit answers in plain lists, what the message carries
-        markers, _ = frame_markers(frame)
+        markers = unpack_vec3(frame["markers_mm"])
         result = track_fit(self.model, markers, tolerance_mm=self.settings.tolerance_mm)
         if not result.ok:
             self.rejected[rejection_kind(result.reason)] += 1
@@ -120,10 +120,11 @@ def main(argv: list[str]) -> int:
         def on_frame(frame: dict) -> None:
             message = tracker.tip_message(frame)
             if message is not None:
-                tips.send(message)
+                tips.send(message, built=True)
 
-        # Inline: tracking is fast, and a hand-off to another thread would cost more than it does.
-        svc.subscribe(TOPICS["mocap_frames"], on_frame, inline=True)
+        # Inline, on Zenoh's network thread: tracking is fast, and a hand-off to another thread
+        # (ours, or the binding's) would cost more than it does; nothing else here is busy.
+        svc.subscribe(TOPICS["mocap_frames"], on_frame, inline=True, network_thread=True)
         svc.every(1.0, lambda: status.send(tracker.status()))
         svc.wait()
     return 0

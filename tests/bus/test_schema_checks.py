@@ -55,3 +55,23 @@ def test_build_still_checks_a_schema_or_version_passed_in():
     with pytest.raises(MessageError, match="version 2 not supported"):
         EVERY_KIND.build(**GOOD, v=2)
     assert EVERY_KIND.build(**GOOD, schema="test.kinds", v=1)["v"] == 1
+
+
+def test_a_built_message_is_encoded_without_a_second_check_and_anything_else_is_checked():
+    import msgpack
+
+    from pbdcell.bus.contract import TIP_POSE
+    from pbdcell.bus.schema import MessageError
+
+    tip = TIP_POSE.build(seq=1, frame=2, mocap_timestamp_s=0.1, receive_time_ns=3, tip_mm=[1.0, 2.0, 3.0],
+                         orientation_xyzw=[0.0, 0.0, 0.0, 1.0], residual_mm=0.1, quality=0.9, method="markers")
+    assert TIP_POSE.encode(tip, checked=True) == TIP_POSE.encode(tip)
+    assert TIP_POSE.decode(TIP_POSE.encode(tip, checked=True)) == tip
+    broken = {**tip, "tip_mm": [1.0, 2.0]}
+    with pytest.raises(MessageError, match="tip_mm"):
+        TIP_POSE.encode(broken)
+    # `checked` is the caller's word that the message is fresh from build: it is not checked again ...
+    assert msgpack.unpackb(TIP_POSE.encode(broken, checked=True))["tip_mm"] == [1.0, 2.0]
+    # ... and a subscriber still refuses it
+    with pytest.raises(MessageError, match="tip_mm"):
+        TIP_POSE.decode(TIP_POSE.encode(broken, checked=True))

@@ -171,3 +171,34 @@ def test_a_failing_handler_is_an_error_while_running_and_not_during_shutdown(cel
     failures = [(entry["level"], entry["msg"]) for entry in logs if "handler failed" in entry["msg"]]
     assert failures[0] == ("error", "handler failed"), logs
     assert ("error", "handler failed") not in failures[1:], logs
+
+
+def test_a_network_thread_subscription_delivers_each_sample_and_needs_inline(router_endpoint, bus_session):
+    import threading
+
+    import msgpack
+
+    from pbdcell.bus.config import BusConfig
+    from pbdcell.bus.schema import Schema
+    from pbdcell.bus.service import running
+
+    probe = Schema("probe", 1, "a test message")
+    got, seen = [], threading.Event()
+    with running("tracker", BusConfig(cell_id="test", connect=(router_endpoint,))) as svc:
+        with pytest.raises(ValueError, match="needs inline"):
+            svc.subscribe("pbd/test/probe-thread", got.append, schema=probe, network_thread=True)
+
+        def handler(message):
+            got.append((message["n"], threading.current_thread() is threading.main_thread()))
+            if len(got) == 3:
+                seen.set()
+
+        svc.subscribe("pbd/test/probe-thread", handler, schema=probe, inline=True, network_thread=True)
+        time.sleep(1.0)  # the subscription reaches the router before the samples are sent
+        for n in range(3):
+            bus_session.put("pbd/test/probe-thread", msgpack.packb({"schema": "probe", "v": 1, "n": n}))
+        bus_session.put("pbd/test/probe-thread", b"\xc1")  # not msgpack: counted, never handed over
+        assert seen.wait(10)
+        time.sleep(0.3)
+        assert got == [(0, False), (1, False), (2, False)]
+        assert svc.bad_messages == 1

@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pbdcell.tracking import TrackingError, default_pointer_model, fit_rigid, load_pointer_model, track
-from pbdcell.tracking.tracker import _visible_points
+from pbdcell.tracking.tracker import FEW_MARKERS, _visible_points
 
 POINTER = default_pointer_model()
 TETRA = load_pointer_model({"name": "tetra", "markers_mm": [[0, 0, 0], [45, 47, -1], [-5, -30, 33], [58, 55, -15]],
@@ -113,6 +113,18 @@ def test_bus_lists_and_arrays_are_read_alike():
     assert _visible_points(rows) == ([[1.5, 2.0, 3.0], [4.0, 5.0, 6.5], [0.0, 0.0, 0.0]], [0, 2, 4])
     points, indices = _visible_points(np.array(rows))
     assert [list(p) for p in points] == [[1.5, 2.0, 3.0], [4.0, 5.0, 6.5], [0.0, 0.0, 0.0]] and indices == [0, 2, 4]
+    # a frame of a few markers is tested in Python, a scene of many with numpy: the same answer
+    many = np.array(rows * 5)
+    assert len(many) > FEW_MARKERS
+    points, indices = _visible_points(many)
+    assert indices == [i for i in range(len(many)) if i % 5 in (0, 2, 4)]
+    assert [list(p) for p in points] == [list(many[i]) for i in indices]
+    for count in (FEW_MARKERS, FEW_MARKERS + 1):
+        scene = np.arange(count * 3, dtype=float).reshape(count, 3)
+        scene[count // 2, 1] = np.nan
+        points, indices = _visible_points(scene)
+        assert indices == [i for i in range(count) if i != count // 2]
+        assert [list(p) for p in points] == scene[indices].tolist()
     # not plain floats (ints, numpy scalars, strings numpy reads): the numpy path decides, as before
     assert _visible_points([[1, 2, 3]])[0] == [(1.0, 2.0, 3.0)]
     assert _visible_points([[np.float32(1), 2.0, 3.0]])[0] == [(1.0, 2.0, 3.0)]

@@ -148,8 +148,10 @@ class Schema:
                 raise MessageError(f"{self.name}: {problem}")
         return message
 
-    def encode(self, message: dict) -> bytes:
-        return msgpack.packb(self.check(message), use_bin_type=True, default=_plain)
+    def encode(self, message: dict, *, checked: bool = False) -> bytes:
+        """msgpack bytes of a checked message; `checked`: it comes straight from `build` (which
+        checked it), so the frame path does not check each frame and tip twice."""
+        return msgpack.packb(message if checked else self.check(message), use_bin_type=True, default=_plain)
 
     def decode(self, payload: bytes) -> dict:
         try:

@@ -50,8 +50,10 @@ class Publisher:
         )
         self.last: dict | None = None
 
-    def send(self, message: dict) -> None:
-        payload = self.schema.encode(message)
+    def send(self, message: dict, *, built: bool = False) -> None:
+        """Publish a message of this topic's schema; `built`: it is fresh from that schema's
+        `build` and unchanged since, so it is not checked again."""
+        payload = self.schema.encode(message, checked=built)
         self.last = message
         self._pub.put(payload)
 
@@ -89,13 +91,19 @@ class Service:
         return pub
 
     def subscribe(self, topic: Topic | str, handler: Callable[[dict], None], *,
-                  schema: Schema | None = None, queue_size: int = 8192, inline: bool = False) -> None:
+                  schema: Schema | None = None, queue_size: int = 8192, inline: bool = False,
+                  network_thread: bool = False) -> None:
         """Decode every sample with the topic's schema and hand it to `handler`.
 
         By default the handler runs on a worker thread fed by a bounded queue; if the
         queue overflows (handler far slower than the stream) the sample is dropped and
         counted. `inline` runs it on the subscription's own callback thread instead
         (lower latency; the handler must be quick: a slow one back-pressures the stream).
+        That thread is the Zenoh binding's Python thread, one hand-off from the network
+        thread; `network_thread` (with `inline`) skips that hand-off too and runs the handler
+        on Zenoh's network thread itself, for a handler that only computes and publishes
+        in a process with no other busy Python thread (the network thread then waits for
+        the GIL, and the session's other traffic waits for the handler).
         Undecodable samples are counted and logged, never raised.
         """
         key = topic if isinstance(topic, str) else self.key(topic)
@@ -141,7 +149,10 @@ class Service:
                         continue
 
             self._start_thread(work, f"sub:{key}")
-        self._declared.append(self.session.declare_subscriber(key, on_sample))
+        if network_thread and not inline:
+            raise ValueError("network_thread needs inline")
+        callback = zenoh.handlers.Callback(on_sample, indirect=not network_thread)
+        self._declared.append(self.session.declare_subscriber(key, callback))
 
     def command(self, name: str, handler: Callable[[dict, str | None], Any]) -> None:
         """Serve pbd/<cell>/<service>/cmd/<name>; `handler(args, operator)` returns the result or raises PbdError.

@@ -78,7 +78,12 @@ def _visible_points(markers_mm) -> tuple[list, list[int]]:
 def _visible(markers_mm) -> tuple[list, list[int], np.ndarray | None]:
     """The finite rows as plain floats, their row numbers, and as an array when the input was one."""
     if type(markers_mm) is np.ndarray and markers_mm.ndim == 2 and markers_mm.shape[1] == 3:
-        # a frame from the bus (an (N, 3) view of its packed markers): one finiteness test for all rows
+        # a frame from the bus (an (N, 3) view of its packed markers)
+        if len(markers_mm) <= FEW_MARKERS:
+            # the pointer alone, or nearly: the rows as floats, tested in Python (two numpy
+            # reductions cost more than a dozen isfinite calls on a frame's cold path)
+            points, rows = _finite_rows(markers_mm.tolist())
+            return points, rows, None  # too few points for the array pair search (ARRAY_PAIRS_FROM)
         finite = np.isfinite(markers_mm).all(axis=1)
         if finite.all():
             return markers_mm.tolist(), list(range(len(markers_mm))), markers_mm
@@ -86,6 +91,20 @@ def _visible(markers_mm) -> tuple[list, list[int], np.ndarray | None]:
         return visible.tolist(), np.flatnonzero(finite).tolist(), visible
     points, rows = _visible_points_lists(markers_mm)
     return points, rows, None
+
+
+FEW_MARKERS = 16
+
+
+def _finite_rows(rows_xyz: list) -> tuple[list, list[int]]:
+    isfinite = math.isfinite
+    points, rows = [], []
+    for row, point in enumerate(rows_xyz):
+        x, y, z = point
+        if isfinite(x) and isfinite(y) and isfinite(z):
+            points.append(point)
+            rows.append(row)
+    return points, rows
 
 
 def _visible_points_lists(markers_mm) -> tuple[list, list[int]]:
