@@ -431,10 +431,18 @@ class Gateway:
         reason = event.get("reason")
         if state == "done":
             self.note("event", "run_finished", f"run finished: {self.state['count']} moves done")
+        elif state == "halted" and event.get("confirmed") is False:
+            self.note("alarm", "stop_unconfirmed",
+                      f"run ended after move {event.get('last_executed', self.state['executed'])}: {reason}")
         elif state == "halted":
             asked = self.interlock.stop_requested or not self.interlock.armed or not self.interlock.cell_clear
             self.note("event" if asked else "alarm", "run_halted",
                       f"run halted after move {event.get('last_executed', self.state['executed'])}: {reason}")
+        elif state == "stalled":
+            self.note("alarm", "controller_silent",
+                      f"the controller has sent nothing for {event.get('silent_s')} s while move {event.get('seq')} "
+                      f"can take at most {event.get('bound_s')} s: its program may be paused there (a motion alarm, "
+                      f"a HOLD on the pendant); see the teach pendant, Stop ends the run")
         elif state == "error":
             self.note("alarm", "controller_fault", f"run failed at move {event.get('seq', '?')}: {self._name_seam(event)}")
         elif state == "disconnected":

@@ -1,6 +1,7 @@
 """Gateway transfer clients against the simulated controller, over real FTP and TCP on loopback."""
 import socket
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -329,3 +330,51 @@ def test_hold_suspends_the_program_and_start_resumes_it(tmp_path, make_sim):
         runner.join(30)
     assert states[-1] == {"state": "final", "result": "done"}
     assert executions.seqs == list(range(1, 21))
+
+
+def test_a_program_paused_on_the_controller_is_reported_and_stop_still_ends_the_run(tmp_path, make_sim):
+    """A motion alarm pauses the program with its link open and nothing more said: the gateway says the
+    controller stalled (once), and a Stop ends the run, halted and unconfirmed, instead of waiting forever."""
+    plan = many_moves_plan(12)
+    executions = Executions()
+    interlock = armed()
+    states = []
+    with make_sim(tmp_path, min_move_s=0.01, on_event=executions, motion_alarm_moves=[6]) as sim:
+        client = StreamClient("127.0.0.1", sim.tcp_port, plan_to_records(plan), interlock, on_event=states.append)
+        # the bound of a move here is seconds (its length at its speed, twice, and a margin): shortened
+        # so the test need not wait for it; what is tested is what happens once it is passed
+        client.silence_bounds_s = [0.5] * len(client.silence_bounds_s)
+        client.stop_confirm_s = 0.5
+        runner = threading.Thread(target=lambda: states.append({"state": "final", "result": client.run()}))
+        runner.start()
+        stalled = threading.Event()
+        while not any(s["state"] == "stalled" for s in list(states)):
+            assert runner.is_alive()
+            stalled.wait(0.05)
+        assert sim.paused and "motion alarm at move 6" in sim.paused[0]
+        time.sleep(1.0)                                # still silent: said once, the run goes on waiting
+        assert runner.is_alive() and [s["state"] for s in states].count("stalled") == 1
+        interlock.request_stop()
+        runner.join(10)
+        assert not runner.is_alive()
+    assert executions.seqs == [1, 2, 3, 4, 5]
+    stall = [s for s in states if s["state"] == "stalled"][0]
+    assert stall["seq"] == 6 and stall["silent_s"] >= 0.5
+    halted = [s for s in states if s["state"] == "halted"][-1]
+    assert halted["confirmed"] is False and halted["last_executed"] == 5
+    assert halted["reason"].startswith("stop not confirmed: the controller has sent nothing")
+    assert states[-1] == {"state": "final", "result": "halted"}
+
+
+def test_silence_bounds_follow_the_plan():
+    from pbdcell.robot.move_time import MARGIN_S, REACH_MM, SLACK_FACTOR, at_override, silence_bounds_s
+
+    plan = many_moves_plan(4)
+    moves = [r for r in plan_to_records(plan) if isinstance(r, records.Move)]
+    bounds = silence_bounds_s(moves)
+    first_speed = moves[0].speed_um_s / 1000.0
+    assert bounds[0] == pytest.approx(SLACK_FACTOR * REACH_MM / first_speed + MARGIN_S)  # starts anywhere
+    for previous, move, bound in zip(moves, moves[1:], bounds[1:]):
+        length_mm = float(np.linalg.norm(np.subtract(move.to_um, previous.to_um))) / 1000.0
+        assert bound == pytest.approx(SLACK_FACTOR * length_mm / (move.speed_um_s / 1000.0) + MARGIN_S)
+    assert at_override(bounds[1], 50) == pytest.approx(2 * bounds[1])

@@ -25,7 +25,7 @@ last_executed), error (seq, reason), paused (a PDL2 run-time error stopped a pro
 `pbdcell sim-robot [--controller c5g|c4g] [--transport both|socket|ftp] [--ftp-port P]
 [--tcp-port Q] [--root DIR] [--torch-output N] [--trace-out FILE] [--cell-profile ideal|paper]
 [--weld-wiring FILE] [--fail-ignition SEAM:COUNT] [--lose-arc SEAM@MM] [--weld-scenario FILE]
-[--weld-out FILE] [--link-delay-s S]`; on `paper` the pen trace carries the real arm's errors (`robot.executed`).
+[--weld-out FILE] [--link-delay-s S] [--motion-alarm-at-move SEQ]`; on `paper` the pen trace carries the real arm's errors (`robot.executed`).
 
 The welding power source (`simulation.power_source`, a pure model) is wired to the I/O of the
 cell's wiring file: the controller shell drives it from the outputs and the clock, and feeds
@@ -242,7 +242,8 @@ class SimController(ControllerPort):
                  transport: str = "both", plan_name: str = DEFAULT_PLAN_NAME,
                  torch_output: int = DEFAULT_TORCH_OUTPUT, wiring: WeldWiring | None = None,
                  power_faults: PowerSourceFaults = PowerSourceFaults(), ignition_time_s: float = 0.1,
-                 ipo_step_s: float = IPO_STEP_S, cell_profile=None, link_delay_s: float = 0.0):
+                 ipo_step_s: float = IPO_STEP_S, cell_profile=None, link_delay_s: float = 0.0,
+                 motion_alarm_moves=()):
         if transport not in ("both", "socket", "ftp"):
             raise SimControllerError(f"transport must be both, socket or ftp, not {transport!r}")
         self.host, self._ftp_credentials = host, (ftp_user, ftp_password)
@@ -282,6 +283,9 @@ class SimController(ControllerPort):
         self._arc_seen = ("off", False)
         self.io_log: list[dict] = []        # time, signal, value of every output written
         self.paused: list[str] = []         # run-time errors that stopped a program
+        # Plan moves where a motion alarm trips once (a collision detection, a drive fault): the
+        # motion task pauses with its link open and says nothing more, as a real controller's does.
+        self._motion_alarms = {int(seq) for seq in motion_alarm_moves}
         self._load_state()
         self._sources = resident_sources(controller)
         self.ftp_port = self.tcp_port = 0
@@ -658,6 +662,10 @@ class SimController(ControllerPort):
         to, zyz = move["to_mm"], move["orientation_zyz_deg"]
         self._clock_owner = threading.get_ident()
         self._wait_while_held()
+        if move["seq"] in self._motion_alarms:
+            self._motion_alarms.discard(move["seq"])
+            raise PdlRuntimeError(E_MOTION, f"motion alarm at move {move['seq']} (simulated: a collision "
+                                            f"detection or a drive fault)")
         self._emit("executing", seq=move["seq"])
         self._cancel = False
         for action in request.on_start:
@@ -879,6 +887,9 @@ def main(argv: list[str]) -> int:
                         help="a slow link: the gateway's records reach the program this many real seconds late, "
                              "and a READ that waits for one costs controller time (the arm stands still); "
                              "0 to 10, default 0 (docs/pdl2.md)")
+    parser.add_argument("--motion-alarm-at-move", type=int, action="append", default=[], metavar="SEQ",
+                        help="a motion alarm trips at plan move SEQ, once: the program pauses there and says "
+                             "nothing more (a collision detection, a drive fault); repeatable")
     parser.add_argument("--bind", default=HOST, help="address to listen on (0.0.0.0 in a container)")
     parser.add_argument("--ftp-user", default=FTP_USER)
     parser.add_argument("--ftp-password-file", help="file holding the FTP password (default password: pbd)")
@@ -923,7 +934,8 @@ def main(argv: list[str]) -> int:
                                    controller=args.controller, transport=args.transport,
                                    plan_name=args.plan_name, torch_output=args.torch_output, wiring=wiring,
                                    power_faults=faults, ignition_time_s=ignition_time_s,
-                                   cell_profile=cell_profile(args.cell_profile), link_delay_s=args.link_delay_s)
+                                   cell_profile=cell_profile(args.cell_profile), link_delay_s=args.link_delay_s,
+                                   motion_alarm_moves=args.motion_alarm_at_move)
     except OSError as error:
         print(f"pbdcell sim-robot: --root {root}: {error.strerror or error}", file=sys.stderr)
         return 2

@@ -4,8 +4,13 @@ Drives `stream_protocol.StreamSender` over a socket: connects (and reconnects af
 dropped link or a controller restart, resuming where the controller says it is),
 sends moves only while the interlock permits motion, and sends STOP as soon as it does
 not. Progress goes to `on_event` as dicts: connected, program_loaded, waiting,
-executing (k of n executed), arc_restart (seq, restarts: an arc loss restarted), done, error,
-halted, disconnected.
+executing (k of n executed), arc_restart (seq, restarts: an arc loss restarted), stalled (seq,
+silent_s, bound_s: the controller owes a report and has been silent for longer than that move
+can take: its program is paused on the controller), done, error, halted, disconnected.
+
+A stop sent to a controller that has stalled ends the run after STOP_CONFIRM_S more of silence,
+halted and unconfirmed (reason says so): a paused program never answers it, and Stop must end
+the run all the same.
 
 After a dropped link the controller has halted; the client reconnects and resumes as
 long as the interlock still permits motion (a gateway that wants an operator to re-arm
@@ -21,8 +26,15 @@ import time
 
 from pbdcell.errors import PbdError
 from pbdcell.robot.interlock import Interlock
+from pbdcell.robot.move_time import at_override, silence_bounds_s
 from pbdcell.robot.stream_protocol import (AtGate, Executed, Finished, ProtocolViolation, Refused, Restarted,
                                            Resumed, Stopped, StreamSender)
+
+
+# After a stop sent to a stalled controller: how long it still has to confirm before the run ends
+# unconfirmed. A live controller answers a STOP within a move's reading; this only ends a wait
+# for a program that will never read it.
+STOP_CONFIRM_S = 5.0
 
 
 class StreamError(PbdError):
@@ -43,6 +55,8 @@ class StreamClient:
         self.on_event = on_event
         self.reconnect_delay_s, self.give_up_after_s = reconnect_delay_s, give_up_after_s
         self.connections = 0
+        self.silence_bounds_s = silence_bounds_s(self.sender.moves, self.sender.seams)
+        self.stop_confirm_s = STOP_CONFIRM_S
 
     def step(self) -> None:
         """Single step: release one move (applied by the run's thread within one poll)."""
@@ -127,16 +141,41 @@ class StreamClient:
                 time.sleep(self.reconnect_delay_s)
         return self.sender.state
 
+    def _silence_bound_s(self) -> float:
+        """How long the controller may be silent now: the bound of the move it runs (its READY: the first's)."""
+        index = min(self.sender.last_executed, len(self.silence_bounds_s) - 1)
+        return at_override(self.silence_bounds_s[index], self.sender.override_percent) if index >= 0 else 0.0
+
+    def _watch(self, heard_at: float, stalled_at: float | None, stop_sent_at: float | None) -> float | None:
+        """The silence watchdog: says once when the controller stalled (returns when); after a stop
+        to a stalled controller, ends the run unconfirmed (the sender is then halted)."""
+        now = time.monotonic()
+        if not self.sender.owes_report and stop_sent_at is None:  # after a STOP its answer is owed, gate or not
+            return None
+        silent_s, bound_s = now - heard_at, self._silence_bound_s()
+        if stalled_at is None and silent_s > bound_s:
+            stalled_at = now
+            self._emit("stalled", seq=self.sender.last_executed + 1, silent_s=round(silent_s, 1),
+                       bound_s=round(bound_s, 1))
+        if stalled_at is not None and stop_sent_at is not None and now - max(stalled_at, stop_sent_at) > self.stop_confirm_s:
+            self.sender.abandon()
+            self._emit("halted", last_executed=self.sender.last_executed, confirmed=False,
+                       reason=f"stop not confirmed: the controller has sent nothing for {silent_s:.0f} s "
+                              f"(its program is paused or hung there); the arm is not known to be at rest, "
+                              f"see the teach pendant")
+        return stalled_at
+
     def _session(self, connection: socket.socket) -> None:
         """One connection; returns when the run ends or the link drops."""
         stop_sent, waiting_said = False, False
+        heard_at, stalled_at, stop_sent_at = time.monotonic(), None, None
         outgoing = self.sender.connection_made()
         while self.sender.state not in StreamSender.TERMINAL:
             permitted = self.interlock.motion_permitted
             if not permitted and not stop_sent and self.sender.state == "streaming":
                 if self.sender.in_flight or self.interlock.stop_requested:
                     outgoing += self.sender.stop()
-                    stop_sent = True
+                    stop_sent, stop_sent_at = True, time.monotonic()
                 elif not waiting_said:
                     self._emit("waiting", reason=self.interlock.why_not())
                     waiting_said = True
@@ -154,5 +193,8 @@ class StreamClient:
             if data == b"":
                 return
             if data:
+                heard_at, stalled_at = time.monotonic(), None
                 for event in self.sender.receive_data(data):
                     self._handle(event)
+            else:
+                stalled_at = self._watch(heard_at, stalled_at, stop_sent_at)

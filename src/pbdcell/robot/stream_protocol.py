@@ -171,6 +171,12 @@ class StreamSender:
         """Moves sent on this connection and not yet executed."""
         return max(0, min(self._next_seq - 1, self.count) - self.last_executed) if self.state == "streaming" else 0
 
+    @property
+    def owes_report(self) -> bool:
+        """Whether the controller owes the next word: its READY, or the report of a move released
+        (a move waiting at its gate for a GO not yet given owes nothing)."""
+        return self.state == "awaiting_ready" or (self.state == "streaming" and self._released > self.last_executed)
+
     def connection_made(self) -> bytes:
         if self.state in self.TERMINAL:
             raise StreamProtocolError(f"the run is over ({self.state}); start a new sender")
