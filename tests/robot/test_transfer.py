@@ -378,3 +378,28 @@ def test_silence_bounds_follow_the_plan():
         length_mm = float(np.linalg.norm(np.subtract(move.to_um, previous.to_um))) / 1000.0
         assert bound == pytest.approx(SLACK_FACTOR * length_mm / (move.speed_um_s / 1000.0) + MARGIN_S)
     assert at_override(bounds[1], 50) == pytest.approx(2 * bounds[1])
+
+
+def test_ftp_a_program_paused_on_the_controller_is_reported_and_stop_still_ends_the_run(tmp_path, make_sim):
+    plan = many_moves_plan(12)
+    executions = Executions()
+    interlock = armed()
+    states, outcome = [], {}
+    with make_sim(tmp_path, min_move_s=0.02, on_event=executions, plan_name="zz", motion_alarm_moves=[4]) as sim:
+        waiter = threading.Thread(target=lambda: outcome.update(result=ftp_client.run_plan_ftp(
+            encode_stream(plan_to_records(plan)), "zz", "127.0.0.1", sim.ftp_port, FTP_USER, FTP_PASSWORD,
+            interlock, on_event=states.append, timeout_s=60, silence_bounds_s=[1.0] * 12)))
+        waiter.start()
+        pause = threading.Event()
+        while not any(s["state"] == "stalled" for s in list(states)):
+            assert waiter.is_alive()
+            pause.wait(0.05)
+        assert sim.paused and "motion alarm at move 4" in sim.paused[0]
+        interlock.request_stop()
+        waiter.join(20)
+        assert not waiter.is_alive()
+    assert executions.seqs == [1, 2, 3]
+    assert [s["state"] for s in states].count("stalled") == 1
+    halted = states[-1]
+    assert halted["state"] == "halted" and halted["confirmed"] is False and halted["last_executed"] == 3
+    assert isinstance(outcome["result"], records.Halted) and outcome["result"].last_executed == 3

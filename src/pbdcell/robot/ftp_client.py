@@ -12,8 +12,9 @@ import io
 import time
 
 from pbdcell.errors import PbdError
-from pbdcell.robot import records
+from pbdcell.robot import move_time, records
 from pbdcell.robot.interlock import Interlock
+from pbdcell.robot.move_time import STOP_CONFIRM_S
 
 PLAN_SUFFIX, STATUS_SUFFIX, STOP_SUFFIX, PART_SUFFIX = ".pbd", ".sts", ".stop", ".part"
 
@@ -86,18 +87,26 @@ def request_stop(name: str, host: str, port: int, user: str, password: str, time
 
 
 def wait_for_outcome(name: str, host: str, port: int, user: str, password: str, interlock: Interlock,
-                     on_event=None, poll_s: float = 0.1, timeout_s: float = 600.0,
-                     count: int | None = None) -> records.Record:
+                     on_event=None, poll_s: float = 0.1, timeout_s: float | None = None,
+                     count: int | None = None, silence_bounds_s: list[float] | None = None,
+                     stop_confirm_s: float = STOP_CONFIRM_S) -> records.Record:
     """Poll `<name>.sts` until the controller's last record is final; stop the run if the interlock drops.
 
-    Emits `executing` for each move the controller reports executed.
+    Emits `executing` for each move the controller reports executed. There is no limit on the
+    run's length (a long weld program takes what it takes: giving up on it would leave the arm
+    moving with the run reported over); what is bounded is the silence, with
+    `silence_bounds_s` (per move, `pbdcell.robot.move_time`): a status file that has not grown
+    for longer than the running move can take is a program paused on the controller (`stalled`,
+    once), and a stop it does not answer within `stop_confirm_s` more ends the wait, halted and
+    unconfirmed. `timeout_s`: an overall limit besides (tests), then TransferError.
     """
-    deadline = time.monotonic() + timeout_s
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
     stop_sent, reported, restarts_seen = False, 0, 0   # restarts_seen: status records already looked at
-    while time.monotonic() < deadline:
+    heard_at, heard_length, stalled_at, stop_sent_at = time.monotonic(), -1, None, None
+    while deadline is None or time.monotonic() < deadline:
         if not interlock.motion_permitted and not stop_sent:
             request_stop(name, host, port, user, password)
-            stop_sent = True
+            stop_sent, stop_sent_at = True, time.monotonic()
         try:
             ftp = _connect(host, port, user, password, 10.0)
         except TransferError:
@@ -128,17 +137,44 @@ def wait_for_outcome(name: str, host: str, port: int, user: str, password: str, 
         if isinstance(final, records.Halted):
             _emit(on_event, "halted", last_executed=final.last_executed, reason=final.reason)
             return final
+        now = time.monotonic()
+        if len(log) != heard_length:
+            heard_at, heard_length, stalled_at = now, len(log), None
+        elif silence_bounds_s:
+            bound_s = silence_bounds_s[min(reported, len(silence_bounds_s) - 1)]
+            if stalled_at is None and now - heard_at > bound_s:
+                stalled_at = now
+                _emit(on_event, "stalled", seq=reported + 1, silent_s=round(now - heard_at, 1), bound_s=round(bound_s, 1))
+            if stalled_at is not None and stop_sent_at is not None and now - max(stalled_at, stop_sent_at) > stop_confirm_s:
+                _emit(on_event, "halted", last_executed=reported, confirmed=False,
+                      reason=f"stop not confirmed: the controller's status file has not changed for "
+                             f"{now - heard_at:.0f} s (its program is paused or hung there); the arm is not known "
+                             f"to be at rest, see the teach pendant")
+                return records.Halted(last_executed=reported, code=records.CODE_STOPPED)
         time.sleep(poll_s)
     raise TransferError(f"no outcome from the controller for {name}{PLAN_SUFFIX} within {timeout_s:g} s")
 
 
 def run_plan_ftp(plan_file: bytes, name: str, host: str, port: int, user: str, password: str,
-                 interlock: Interlock, on_event=None, timeout_s: float = 600.0) -> records.Record:
-    """Upload and wait: the whole FTP-mode run. Returns the controller's final record."""
+                 interlock: Interlock, on_event=None, timeout_s: float | None = None,
+                 silence_bounds_s: list[float] | None = None) -> records.Record:
+    """Upload and wait: the whole FTP-mode run. Returns the controller's final record.
+    The silence bounds come from the plan file's moves unless given."""
     try:
         header = records.decode(plan_file.split(b"\n", 1)[0])
     except records.RecordError as error:
         raise TransferError(f"not a plan file: {error}") from None
     count = header.count if isinstance(header, records.Header) else None
+    if silence_bounds_s is None:
+        plan_records = []
+        for line in plan_file.splitlines()[1:]:
+            try:
+                plan_records.append(records.decode(line))
+            except records.RecordError:
+                pass  # the controller judges the file (and refuses it before any motion); the bounds skip the line
+        silence_bounds_s = move_time.silence_bounds_s(
+            [r for r in plan_records if isinstance(r, records.Move)],
+            [r for r in plan_records if isinstance(r, (records.Seam, records.ArcSetup))])
     upload_plan(plan_file, name, host, port, user, password, interlock, on_event)
-    return wait_for_outcome(name, host, port, user, password, interlock, on_event, timeout_s=timeout_s, count=count)
+    return wait_for_outcome(name, host, port, user, password, interlock, on_event, timeout_s=timeout_s, count=count,
+                            silence_bounds_s=silence_bounds_s)

@@ -18,6 +18,10 @@ REACH_MM = 3000.0        # no straight move of an NS-16-sized arm is longer: the
 SLOWEST_MM_S = 5.0       # a move without a speed of its own (a joint move) is taken as this slow
 SLACK_FACTOR = 2.0       # acceleration, corner slow-down, a slow link: twice the path at its speed
 MARGIN_S = 10.0          # the rest: the program's own reading and writing, the controller's scheduling
+# After a stop sent to a stalled controller: how long it still has to answer before the run ends
+# unconfirmed. A live controller answers a STOP within a move's reading; this only ends a wait
+# for a program that will never read it.
+STOP_CONFIRM_S = 5.0
 
 
 def _length_um(start, move: records.Move) -> float:

@@ -26,15 +26,9 @@ import time
 
 from pbdcell.errors import PbdError
 from pbdcell.robot.interlock import Interlock
-from pbdcell.robot.move_time import at_override, silence_bounds_s
+from pbdcell.robot.move_time import STOP_CONFIRM_S, at_override, silence_bounds_s
 from pbdcell.robot.stream_protocol import (AtGate, Executed, Finished, ProtocolViolation, Refused, Restarted,
                                            Resumed, Stopped, StreamSender)
-
-
-# After a stop sent to a stalled controller: how long it still has to confirm before the run ends
-# unconfirmed. A live controller answers a STOP within a move's reading; this only ends a wait
-# for a program that will never read it.
-STOP_CONFIRM_S = 5.0
 
 
 class StreamError(PbdError):
