@@ -312,3 +312,36 @@ def test_alarms_are_logged_acknowledged_by_operators_and_survive_a_restart(proce
     # The newest ten, and the open alarm older than them: it stays until acknowledged.
     assert bounded["size"] == 11 and bounded["open_alarms"] == 1
     assert any(e["severity"] == "alarm" and e["acknowledged_by"] is None for e in bounded["entries"])
+
+
+def test_a_program_paused_on_the_controller_raises_an_alarm_and_stop_ends_the_run(processes, bus_session, tmp_path):
+    """A motion alarm pauses the resident program at move 3 with its link open: the gateway logs that the
+    controller went silent (after the plan's bound for that move) and a Stop ends the run, unconfirmed."""
+    ftp_port, tcp_port = free_port(), free_port()
+    demo_id = stored_demonstration(tmp_path / "planner.sqlite")
+    processes.start("sim-robot", "sim-robot", "--ftp-port", str(ftp_port), "--tcp-port", str(tcp_port),
+                    "--root", str(tmp_path / "ud"), "--time-scale", "0", "--motion-alarm-at-move", "3")
+    processes.start("planner", "planner", "--db-path", str(tmp_path / "planner.sqlite"))
+    processes.start("robot-gateway", "robot-gateway", "--ftp-port", str(ftp_port), "--tcp-port", str(tcp_port),
+                    "--db-path", str(tmp_path / "gateway.sqlite"))
+    wait_alive(bus_session, "planner")
+    wait_alive(bus_session, "robot-gateway")
+    plan = ok(request(bus_session, "test", "planner", "plan", {"demonstration_id": demo_id}))
+    gateway = lambda name, args=None: ok(request(bus_session, "test", "robot-gateway", name, args, operator="tester"))
+    gateway("load_plan", {"plan_id": plan["plan_id"]})
+    gateway("declare_clear", {"clear": True})
+    gateway("arm")
+    gateway("start")
+    deadline, silent = time.monotonic() + 90, None
+    while silent is None and time.monotonic() < deadline:
+        silent = next((e for e in robot_alarms(bus_session)["entries"] if e["kind"] == "controller_silent"), None)
+        time.sleep(0.2)
+    assert silent is not None, robot_alarms(bus_session)
+    assert "move 3" in silent["message"] and "see the teach pendant" in silent["message"]
+    state = robot_state(bus_session)
+    assert state["state"] == "running" and state["executed"] == 2    # still waiting: the arm may only be slow
+    gateway("stop")
+    final = wait_state(bus_session, ("done", "halted", "error"), timeout_s=30)
+    assert final["state"] == "halted" and final["reason"].startswith("stop not confirmed")
+    unconfirmed = [e for e in robot_alarms(bus_session)["entries"] if e["kind"] == "stop_unconfirmed"]
+    assert unconfirmed and unconfirmed[0]["severity"] == "alarm"
