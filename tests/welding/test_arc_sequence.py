@@ -290,3 +290,40 @@ def test_a_restart_after_an_arc_loss_is_reported_to_the_gateway(tmp_path, two_se
     order = [(e["state"], e.get("seq", e.get("executed"))) for e in events if e["state"] in ("arc_restart", "executing")]
     for restart in restarts:      # reported before that move's progress
         assert order.index(("arc_restart", restart["seq"])) < order.index(("executing", restart["seq"]))
+
+
+def test_a_resume_after_a_lost_link_backs_up_by_the_overlap_and_leaves_no_gap(tmp_path, two_seams):
+    """The link drops while seam 1 burns: the controller halts at its next read (arc and gas off, the arm at
+    rest inside the seam); the gateway reconnects and resumes, and the controller strikes again as after an
+    arc loss, backed up by the overlap along the seam: no cold start at the stop, and no gap."""
+    from tests.links import DroppingProxy
+
+    weld_seqs = [i + 1 for i, m in enumerate(two_seams["moves"]) if m.get("seam") == "seam-1"]
+    with SimController(tmp_path) as sim:
+        proxy = DroppingProxy(sim.tcp_port)
+        dropped = threading.Event()
+
+        def on_event(message):
+            # the cable pulled a moment after the first weld move of seam 1 starts (a long one)
+            if message["event"] == "executing" and message["seq"] == weld_seqs[0] and not dropped.is_set():
+                dropped.set()
+                threading.Timer(0.05, proxy.drop).start()
+        sim.add_listener(on_event)
+        events = []
+        client = StreamClient("127.0.0.1", proxy.port, plan_to_records(two_seams, seam_records=True), armed(),
+                              on_event=events.append, reconnect_delay_s=0.05)
+        try:
+            assert client.run() == "done"
+        finally:
+            proxy.close()
+        report = sim.weld_report()
+    assert dropped.is_set() and "disconnected" in [e["state"] for e in events]
+    assert [e["state"] for e in events].count("program_loaded") == 2      # resumed, not started again
+    assert "arc_restart" not in [e["state"] for e in events]               # not one of the seam's restarts
+    first = report["beads"][0]
+    assert first["seam"] == 1 and 1.0 < first["length_mm"] < two_seams["seams"][0]["length_mm"] - 1.0
+    seam_1, seam_2 = weld_coverage(two_seams, report["beads"], tolerance_mm=1.0)
+    assert seam_1.gaps_mm == [] and seam_1.welded_end_to_end, seam_1.as_dict()
+    assert len(seam_1.overlaps_mm) == 1
+    assert seam_1.overlaps_mm[0] == pytest.approx(WIRING.restart_overlap_mm, abs=0.05), seam_1.as_dict()
+    assert seam_2.welded_end_to_end and seam_2.gaps_mm == []

@@ -35,6 +35,8 @@ VARS = ("vi_mv : ARRAY[21] OF INTEGER NOSAVE", "vi_seams : ARRAY[{n}, 20] OF INT
         "vb_arc, vb_lost : BOOLEAN NOSAVE", "vi_arc_seam, vi_restarts : INTEGER NOSAVE",
         "vr_from : ARRAY[3] OF REAL NOSAVE", "vr_hist : ARRAY[8, 3] OF REAL NOSAVE", "vi_hist_n : INTEGER NOSAVE",
         "vr_back : ARRAY[10, 3] OF REAL NOSAVE",
+        "-- A standalone program never resumes a halted run: no seam is left open, no restart is a resume.",
+        "vi_open_seam : INTEGER (0) NOSAVE", "vi_resume : INTEGER (0) NOSAVE",
         "-- The fault that ended the program (0: none) and its seam, for the pendant.",
         "vi_fault, vi_fault_seam : INTEGER NOSAVE")
 SETUP_NAMES = ("vi_gas_dout", "vi_arc_dout", "vi_arc_din", "vi_job_dout", "vi_job_bits", "vi_seam_dout",
