@@ -154,12 +154,13 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: b
           "--command-port", str(natnet_port))
     time.sleep(2.0)
     frames_total = int(rate_hz * (seconds + 2.0))
+    floor_count = int(rate_hz * seconds)  # the floor's source starts after the stream and ends before it
     sim = start("sim", "--scenario", "idle", "--no-faults", "--unicast", "--rate-hz", str(rate_hz),
                 "--command-port", str(natnet_port), "--frames", str(frames_total))
     if floor_beside:
         procs.append(subprocess.Popen(
             [sys.executable, two_hops.__file__, "--role", "source", "--endpoint", endpoint, "--rate-hz", str(rate_hz),
-             "--count", str(int(rate_hz * seconds)), "--phase-ns", str(floor_phase_ns(frames_raw, rate_hz))],
+             "--count", str(floor_count), "--phase-ns", str(floor_phase_ns(frames_raw, rate_hz))],
             stdout=open(os.path.join(logs, "floor-source.log"), "wb"), stderr=subprocess.STDOUT))
     sim.wait(seconds + 120)
     time.sleep(2.5)
@@ -189,10 +190,7 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: b
         floor_ms = (floor_at_ns - np.array([int(payload) for _, payload in floor_raw[warm:]])) / 1e6
         tips_at_s = np.array([now for now, _ in tips[warm:]]) / 1e9
         difference = p99_difference(steady, tips_at_s, floor_ms, floor_at_ns / 1e9)
-        floor = {"router": "zenohd" if zenohd else "pbdcell router", "rate_hz": rate_hz, "sent": int(rate_hz * seconds),
-                 "received": len(floor_raw), "samples": int(len(floor_ms)),
-                 "p50_ms": float(np.percentile(floor_ms, 50)), "p90_ms": float(np.percentile(floor_ms, 90)),
-                 "p99_ms": float(np.percentile(floor_ms, 99)), "max_ms": float(floor_ms.max()),
+        floor = {**two_hops.summary(floor_ms, zenohd, rate_hz, floor_count, len(floor_raw)),
                  "p99_above_floor_ms": difference}
     numbers = {message["frame"] for _, message in frames}
     tipped = {message["frame"] for _, message in tips}

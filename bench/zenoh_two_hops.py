@@ -101,10 +101,15 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None) -> dict:
         proc.send_signal(signal.SIGTERM)
         proc.wait(10)
     steady = np.array(latencies_ns[int(rate_hz):]) / 1e6  # the first second warms up, as in tip_latency
-    return {"router": "zenohd" if zenohd else "pbdcell router", "rate_hz": rate_hz, "sent": count,
-            "received": len(latencies_ns), "samples": int(len(steady)),
-            "p50_ms": float(np.percentile(steady, 50)), "p90_ms": float(np.percentile(steady, 90)),
-            "p99_ms": float(np.percentile(steady, 99)), "max_ms": float(steady.max())}
+    return summary(steady, zenohd, rate_hz, count, len(latencies_ns))
+
+
+def summary(steady_ms: np.ndarray, zenohd: str | None, rate_hz: float, sent: int, received: int) -> dict:
+    """What `report` prints of a floor run (here, or beside the cell in bench/tip_latency.py)."""
+    return {"router": "zenohd" if zenohd else "pbdcell router", "rate_hz": rate_hz, "sent": sent,
+            "received": received, "samples": int(len(steady_ms)),
+            "p50_ms": float(np.percentile(steady_ms, 50)), "p90_ms": float(np.percentile(steady_ms, 90)),
+            "p99_ms": float(np.percentile(steady_ms, 99)), "max_ms": float(steady_ms.max())}
 
 
 def report(result: dict) -> None:

@@ -16,6 +16,14 @@ from robot_plans import many_moves_plan, s_seam_path, s_seam_plan
 from tests.links import DroppingProxy
 
 
+def wait_for_state(states: list, state: str, runner: threading.Thread | None = None) -> None:
+    """Until the client has emitted `state` (and, with `runner`, failing if its thread ends first)."""
+    pause = threading.Event()
+    while not any(s["state"] == state for s in list(states)):
+        assert runner is None or runner.is_alive()
+        pause.wait(0.02)
+
+
 def armed() -> Interlock:
     interlock = Interlock()
     interlock.declare_cell_clear()
@@ -103,9 +111,7 @@ def test_socket_stream_waits_for_the_interlock_and_halts_on_stop(tmp_path, make_
         runner = threading.Thread(target=lambda: states.append({"state": "final", "result": client.run()}))
         reached = executions.when(5)
         runner.start()
-        waiting = threading.Event()
-        while not any(s["state"] == "waiting" for s in list(states)):
-            waiting.wait(0.02)
+        wait_for_state(states, "waiting")
         assert executions.seqs == []                  # nothing moves before clear + armed
         interlock.declare_cell_clear()
         interlock.arm()
@@ -299,10 +305,7 @@ def test_a_program_paused_on_the_controller_is_reported_and_stop_still_ends_the_
         client.stop_confirm_s = 0.5
         runner = threading.Thread(target=lambda: states.append({"state": "final", "result": client.run()}))
         runner.start()
-        stalled = threading.Event()
-        while not any(s["state"] == "stalled" for s in list(states)):
-            assert runner.is_alive()
-            stalled.wait(0.05)
+        wait_for_state(states, "stalled", runner)
         assert sim.paused and "motion alarm at move 6" in sim.paused[0]
         time.sleep(1.0)                                # still silent: said once, the run goes on waiting
         assert runner.is_alive() and [s["state"] for s in states].count("stalled") == 1
@@ -342,10 +345,7 @@ def test_ftp_a_program_paused_on_the_controller_is_reported_and_stop_still_ends_
             encode_stream(plan_to_records(plan)), "zz", "127.0.0.1", sim.ftp_port, FTP_USER, FTP_PASSWORD,
             interlock, on_event=states.append, timeout_s=60, silence_bounds_s=[1.0] * 12)))
         waiter.start()
-        pause = threading.Event()
-        while not any(s["state"] == "stalled" for s in list(states)):
-            assert waiter.is_alive()
-            pause.wait(0.05)
+        wait_for_state(states, "stalled", waiter)
         assert sim.paused and "motion alarm at move 4" in sim.paused[0]
         interlock.request_stop()
         waiter.join(20)
@@ -355,3 +355,24 @@ def test_ftp_a_program_paused_on_the_controller_is_reported_and_stop_still_ends_
     halted = states[-1]
     assert halted["state"] == "halted" and halted["confirmed"] is False and halted["last_executed"] == 3
     assert isinstance(outcome["result"], records.Halted) and outcome["result"].last_executed == 3
+
+
+def test_the_silence_watch_says_stalled_once_and_gives_up_on_an_unanswered_stop():
+    from pbdcell.robot.move_time import SilenceWatch
+
+    watch = SilenceWatch([10.0, 20.0], now=0.0, stop_confirm_s=5.0)
+    assert watch.check(9.0, executed=0) is None
+    assert watch.check(10.5, executed=0) == "stalled" and watch.silent_s == 10.5 and watch.bound_s == 10.0
+    assert watch.check(30.0, executed=0) is None                  # said once; no stop: the wait goes on
+    watch.stop_sent(31.0)
+    assert watch.check(35.0, executed=0) is None                  # 4 s after the stop
+    assert watch.check(36.5, executed=0) == "unconfirmed"
+    watch.heard(40.0)                                             # it spoke again: a new silence
+    assert watch.check(55.0, executed=1) is None                  # move 2's bound is 20 s
+    assert watch.check(61.0, executed=1) == "stalled"
+    assert watch.check(65.0, executed=1) is None                  # the stop is old, the stall is new: 5 s more
+    assert watch.check(66.5, executed=1) == "unconfirmed"
+    slow = SilenceWatch([10.0], now=0.0)
+    assert slow.check(15.0, executed=0, override_percent=50) is None      # at half speed the bound is 20 s
+    assert slow.check(21.0, executed=0, override_percent=50) == "stalled"
+    assert SilenceWatch([], now=0.0).check(1e6, executed=0) is None       # no moves: no verdict

@@ -14,7 +14,7 @@ import time
 from pbdcell.errors import PbdError
 from pbdcell.robot import move_time, records
 from pbdcell.robot.interlock import Interlock
-from pbdcell.robot.move_time import STOP_CONFIRM_S
+from pbdcell.robot.move_time import STOP_CONFIRM_S, SilenceWatch
 
 PLAN_SUFFIX, STATUS_SUFFIX, STOP_SUFFIX, PART_SUFFIX = ".pbd", ".sts", ".stop", ".part"
 
@@ -101,12 +101,12 @@ def wait_for_outcome(name: str, host: str, port: int, user: str, password: str, 
     unconfirmed. `timeout_s`: an overall limit besides (tests), then TransferError.
     """
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
-    stop_sent, reported, restarts_seen = False, 0, 0   # restarts_seen: status records already looked at
-    heard_at, heard_length, stalled_at, stop_sent_at = time.monotonic(), -1, None, None
+    reported, restarts_seen = 0, 0   # restarts_seen: status records already looked at
+    watch, heard_length = SilenceWatch(silence_bounds_s or (), time.monotonic(), stop_confirm_s), -1
     while deadline is None or time.monotonic() < deadline:
-        if not interlock.motion_permitted and not stop_sent:
+        if not interlock.motion_permitted and watch.stop_sent_at is None:
             request_stop(name, host, port, user, password)
-            stop_sent, stop_sent_at = True, time.monotonic()
+            watch.stop_sent(time.monotonic())
         try:
             ftp = _connect(host, port, user, password, 10.0)
         except TransferError:
@@ -137,18 +137,18 @@ def wait_for_outcome(name: str, host: str, port: int, user: str, password: str, 
         if isinstance(final, records.Halted):
             _emit(on_event, "halted", last_executed=final.last_executed, reason=final.reason)
             return final
-        now = time.monotonic()
         if len(log) != heard_length:
-            heard_at, heard_length, stalled_at = now, len(log), None
-        elif silence_bounds_s:
-            bound_s = silence_bounds_s[min(reported, len(silence_bounds_s) - 1)]
-            if stalled_at is None and now - heard_at > bound_s:
-                stalled_at = now
-                _emit(on_event, "stalled", seq=reported + 1, silent_s=round(now - heard_at, 1), bound_s=round(bound_s, 1))
-            if stalled_at is not None and stop_sent_at is not None and now - max(stalled_at, stop_sent_at) > stop_confirm_s:
+            watch.heard(time.monotonic())
+            heard_length = len(log)
+        else:
+            verdict = watch.check(time.monotonic(), reported)
+            if verdict == "stalled":
+                _emit(on_event, "stalled", seq=reported + 1, silent_s=round(watch.silent_s, 1),
+                      bound_s=round(watch.bound_s, 1))
+            elif verdict == "unconfirmed":
                 _emit(on_event, "halted", last_executed=reported, confirmed=False,
                       reason=f"stop not confirmed: the controller's status file has not changed for "
-                             f"{now - heard_at:.0f} s (its program is paused or hung there); the arm is not known "
+                             f"{watch.silent_s:.0f} s (its program is paused or hung there); the arm is not known "
                              f"to be at rest, see the teach pendant")
                 return records.Halted(last_executed=reported, code=records.CODE_STOPPED)
         time.sleep(poll_s)

@@ -64,3 +64,40 @@ def silence_bounds_s(moves: list, seams: list = ()) -> list[float]:
 def at_override(bound_s: float, override_percent: int) -> float:
     """A bound at a speed override: the motion part slows with it (the margin does not, but stays)."""
     return bound_s * 100.0 / max(1, int(override_percent))
+
+
+class SilenceWatch:
+    """The watchdog both transports run over one connection (socket) or one run (FTP): how long
+    the controller has been silent, against the bound of the move it runs. Plain state and the
+    caller's clock; the caller says what it heard, when it sent a stop, and whether a report is owed.
+
+    `check` answers "stalled" once per silence past the bound, "unconfirmed" when a stop sent to a
+    stalled controller has gone unanswered `stop_confirm_s` more, else None; `silent_s` and
+    `bound_s` are what the last check measured. No bounds (a plan without moves): never a verdict.
+    """
+
+    def __init__(self, bounds_s, now: float, stop_confirm_s: float = STOP_CONFIRM_S) -> None:
+        self.bounds_s, self.stop_confirm_s = list(bounds_s), stop_confirm_s
+        self.heard_at, self.stalled_at, self.stop_sent_at = now, None, None
+        self.silent_s = self.bound_s = 0.0
+
+    def heard(self, now: float) -> None:
+        self.heard_at, self.stalled_at = now, None
+
+    def stop_sent(self, now: float) -> None:
+        if self.stop_sent_at is None:
+            self.stop_sent_at = now
+
+    def check(self, now: float, executed: int, override_percent: int = 100) -> str | None:
+        """`executed`: the last move reported executed (the next is the one running)."""
+        if not self.bounds_s:
+            return None
+        self.silent_s = now - self.heard_at
+        self.bound_s = at_override(self.bounds_s[min(executed, len(self.bounds_s) - 1)], override_percent)
+        if self.stalled_at is None and self.silent_s > self.bound_s:
+            self.stalled_at = now
+            return "stalled"
+        if (self.stalled_at is not None and self.stop_sent_at is not None
+                and now - max(self.stalled_at, self.stop_sent_at) > self.stop_confirm_s):
+            return "unconfirmed"
+        return None

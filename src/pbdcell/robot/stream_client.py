@@ -26,7 +26,7 @@ import time
 
 from pbdcell.errors import PbdError
 from pbdcell.robot.interlock import Interlock
-from pbdcell.robot.move_time import STOP_CONFIRM_S, at_override, silence_bounds_s
+from pbdcell.robot.move_time import STOP_CONFIRM_S, SilenceWatch, silence_bounds_s
 from pbdcell.robot.stream_protocol import (AtGate, Executed, Finished, ProtocolViolation, Refused, Restarted,
                                            Resumed, Stopped, StreamSender)
 
@@ -135,41 +135,35 @@ class StreamClient:
                 time.sleep(self.reconnect_delay_s)
         return self.sender.state
 
-    def _silence_bound_s(self) -> float:
-        """How long the controller may be silent now: the bound of the move it runs (its READY: the first's)."""
-        index = min(self.sender.last_executed, len(self.silence_bounds_s) - 1)
-        return at_override(self.silence_bounds_s[index], self.sender.override_percent) if index >= 0 else 0.0
-
-    def _watch(self, heard_at: float, stalled_at: float | None, stop_sent_at: float | None) -> float | None:
-        """The silence watchdog: says once when the controller stalled (returns when); after a stop
+    def _watch(self, watch: SilenceWatch) -> None:
+        """The silence watchdog, between reads: says once when the controller stalled; after a stop
         to a stalled controller, ends the run unconfirmed (the sender is then halted)."""
-        now = time.monotonic()
-        if not self.sender.owes_report and stop_sent_at is None:  # after a STOP its answer is owed, gate or not
-            return None
-        silent_s, bound_s = now - heard_at, self._silence_bound_s()
-        if stalled_at is None and silent_s > bound_s:
-            stalled_at = now
-            self._emit("stalled", seq=self.sender.last_executed + 1, silent_s=round(silent_s, 1),
-                       bound_s=round(bound_s, 1))
-        if stalled_at is not None and stop_sent_at is not None and now - max(stalled_at, stop_sent_at) > self.stop_confirm_s:
+        if not self.sender.owes_report and watch.stop_sent_at is None:  # after a STOP its answer is owed, gate or not
+            return
+        verdict = watch.check(time.monotonic(), self.sender.last_executed, self.sender.override_percent)
+        if verdict == "stalled":
+            self._emit("stalled", seq=self.sender.last_executed + 1, silent_s=round(watch.silent_s, 1),
+                       bound_s=round(watch.bound_s, 1))
+        elif verdict == "unconfirmed":
             self.sender.abandon()
             self._emit("halted", last_executed=self.sender.last_executed, confirmed=False,
-                       reason=f"stop not confirmed: the controller has sent nothing for {silent_s:.0f} s "
+                       reason=f"stop not confirmed: the controller has sent nothing for {watch.silent_s:.0f} s "
                               f"(its program is paused or hung there); the arm is not known to be at rest, "
                               f"see the teach pendant")
-        return stalled_at
 
     def _session(self, connection: socket.socket) -> None:
         """One connection; returns when the run ends or the link drops."""
-        stop_sent, waiting_said = False, False
-        heard_at, stalled_at, stop_sent_at = time.monotonic(), None, None
+        waiting_said = False
+        watch = SilenceWatch(self.silence_bounds_s, time.monotonic(), self.stop_confirm_s)
         outgoing = self.sender.connection_made()
         while self.sender.state not in StreamSender.TERMINAL:
             permitted = self.interlock.motion_permitted
+            stop_sent = watch.stop_sent_at is not None
             if not permitted and not stop_sent and self.sender.state == "streaming":
                 if self.sender.in_flight or self.interlock.stop_requested:
                     outgoing += self.sender.stop()
-                    stop_sent, stop_sent_at = True, time.monotonic()
+                    stop_sent = True
+                    watch.stop_sent(time.monotonic())
                 elif not waiting_said:
                     self._emit("waiting", reason=self.interlock.why_not())
                     waiting_said = True
@@ -187,8 +181,8 @@ class StreamClient:
             if data == b"":
                 return
             if data:
-                heard_at, stalled_at = time.monotonic(), None
+                watch.heard(time.monotonic())
                 for event in self.sender.receive_data(data):
                     self._handle(event)
             else:
-                stalled_at = self._watch(heard_at, stalled_at, stop_sent_at)
+                self._watch(watch)
