@@ -2,7 +2,9 @@
 
 Each of `calibrations` acquisitions fitted by the published method is one campaign that calibrates
 once (as the cell is used) and executes every one of `demonstrations` S-seam demonstrations planned
-with that calibration (robot model, felt pen, the sheet scanned). The readings of those traces:
+with that calibration (robot model, felt pen, the sheet scanned): each demonstration is planned with the
+true frame and executed once, then moved by each calibration's error (`campaign.calibrated_sheets`, as
+the report; its test checks that against runs planned with the calibration). The readings:
 - one calibration per campaign, in the cell's frame: each campaign's median / IQR / max, then the
   median over the campaigns and their range (the report's reading, `arcs_shared_calibration`);
 - pooled: campaign k keeps demonstration d only where d % groups == k (the report's
@@ -19,11 +21,9 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from pbdcell.planning import plan_demonstration
-from pbdcell.qualify.campaign import (REPRODUCIBILITY_GROUPS, Campaign, _calibration_stage, _variants, canonical_seam,
-                                      canonical_transform, executed_pen_trace, tracked_scenario)
+from pbdcell.qualify.campaign import (REPRODUCIBILITY_GROUPS, Campaign, _calibration_stage, calibrated_sheets,
+                                      tracked_scenario, true_frame_runs)
 from pbdcell.qualify.registration import register_in_plane
-from pbdcell.simulation.realcell import scanned
 
 PUBLISHED = (0.4, 0.6, 2.6)
 
@@ -32,24 +32,6 @@ def _figures(reference, traces) -> tuple[float, float, float]:
     d = np.concatenate([reference.distance_to(trace) for trace in traces])
     q1, median, q3 = np.percentile(d, [25, 50, 75])
     return median, q3 - q1, d.max()
-
-
-def _traces(campaign, frame) -> tuple[object, list]:
-    """Every demonstration planned with `frame`, executed, drawn and scanned (plate frame)."""
-    settings, reference, out = _variants(campaign)["arcs"], None, []
-    for d in range(campaign.demonstrations):
-        seed = campaign.seed * 1000 + 500 + d
-        scenario = tracked_scenario("s_seam", seed, campaign.profile)
-        params = scenario.seams["seam-1"]["params"]
-        R, offset = canonical_transform(params)
-        plan = plan_demonstration(scenario.t_s, scenario.tip_mocap_mm, frame.origin, frame.rotation, settings)
-        trace = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed)
-        if len(trace):
-            trace = (trace - offset) @ R.T
-            trace[:, 2] = 0.0
-            reference = canonical_seam(params)
-            out.append((d, scanned(trace, campaign.profile, seed)))
-    return reference, out
 
 
 def _joint(reference, traces):
@@ -75,11 +57,11 @@ def main(demonstrations: int = 12, calibrations: int = 10) -> None:
     for cell, ablate, frames in cells:
         campaign = replace(base, ablate=ablate)
         per, pooled, registered, joint = [], [], [], []
+        reference, runs, world = true_frame_runs(campaign)
         for k, frame in enumerate(frames):
-            reference, runs = _traces(campaign, frame)
-            traces = [t for _, t in runs]
+            traces = calibrated_sheets(campaign, runs, frame, world)
             per.append(_figures(reference, traces))
-            pooled += [t for d, t in runs if d % groups == k]
+            pooled += [t for d, t in enumerate(traces) if d % groups == k]
             registered += register_in_plane(reference, traces) if k == 0 else []
             joint.append(_figures(reference, _joint(reference, traces)))
         per, joint = np.array(per), np.array(joint)

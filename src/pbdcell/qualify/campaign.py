@@ -216,28 +216,57 @@ def _variants(campaign: Campaign) -> dict[str, PlannerSettings]:
             "chords": PlannerSettings(tolerance_mm=campaign.tolerance_mm, arcs=False)}
 
 
+@dataclass(frozen=True)
+class TrueFrameRun:
+    """A demonstration planned with the true frame and executed (the robot's errors included): its pen
+    points in the user frame, the plate it was drawn on and the run's seed (its scan's)."""
+    pen_user_mm: np.ndarray
+    R_plate_from_user: np.ndarray
+    plate_origin_user_mm: np.ndarray
+    seed: int
+
+
+def sheet_trace(campaign: Campaign, run: TrueFrameRun, pen_user_mm: np.ndarray) -> np.ndarray:
+    """Pen points (user frame) as read off the run's sheet, in the plate's frame: a felt pen draws
+    on the paper whatever its height, and the sheet is scanned."""
+    trace = (np.asarray(pen_user_mm) - run.plate_origin_user_mm) @ run.R_plate_from_user.T
+    if campaign.drawn_on_paper:
+        trace[:, 2] = 0.0
+        trace = scanned(trace, campaign.profile, run.seed)
+    return trace
+
+
+def frame_error(frame, world) -> tuple[np.ndarray, np.ndarray]:
+    """(A, b): a point the true frame puts at p (user frame, mm), a plan made with the calibrated
+    `frame` puts at A @ p + b. The robot runs in the true user frame, so a calibration's error moves
+    the executed path by this rigid motion."""
+    A = frame.rotation.T @ world.R_mocap_from_user
+    return A, frame.rotation.T @ (world.user_origin_mm - frame.origin)
+
+
+def calibrated_sheets(campaign: Campaign, runs: list[TrueFrameRun], frame, world) -> list[np.ndarray]:
+    """The sheets of a campaign that calibrates once with `frame` and executes every run.
+
+    Each true-frame run moved by the frame's error: planning is rigid (lines and arcs fitted to the
+    points as they lie), and the robot's errors change by far less than a micrometre over the
+    millimetre a calibration moves a pose. The report checks this against the runs it executes
+    with the published frames (`calibrated_check`)."""
+    A, b = frame_error(frame, world)
+    return [sheet_trace(campaign, run, run.pen_user_mm @ A.T + b) for run in runs]
+
+
 def _one_demonstration(campaign: Campaign, seed: int, frame, other_frame, published_frame) -> dict:
     """One S-seam demonstration: smoothed, planned each way, executed; all in the plate's frame.
 
     Keys: seams_found, and when exactly one seam was found: demo (smoothed path), reference,
-    deviation and moves per variant, runs (pen trace per variant and frame)."""
+    deviation and moves per variant, runs (pen trace per variant and frame), true_frame_run."""
     scenario = tracked_scenario("s_seam", seed, campaign.profile)
     params = scenario.seams["seam-1"]["params"]
     R, offset = canonical_transform(params)
-
-    def to_plate(p_user):
-        return (np.asarray(p_user) - offset) @ R.T
-
-    pen = campaign.drawn_on_paper
+    plate = TrueFrameRun(np.zeros((0, 3)), R, offset, seed)
 
     def to_trace(p_user):
-        """A pen trace in the plate's frame; a felt pen draws on the paper whatever its height, and
-        the sheet is scanned."""
-        trace = to_plate(p_user)
-        if pen:
-            trace[:, 2] = 0.0
-            trace = scanned(trace, campaign.profile, seed)
-        return trace
+        return sheet_trace(campaign, plate, p_user)
 
     t, tip = scenario.t_s, scenario.tip_mocap_mm
     variants = _variants(campaign)
@@ -245,7 +274,8 @@ def _one_demonstration(campaign: Campaign, seed: int, frame, other_frame, publis
     out = {"seams_found": len(smoothed.paths)}
     if len(smoothed.paths) != 1:
         return out  # a segmentation failure: counted, not measured
-    out.update(demo=to_plate(smoothed.paths[0]), reference=canonical_seam(params), deviation={}, moves={}, runs={})
+    demo = (smoothed.paths[0] - offset) @ R.T
+    out.update(demo=demo, reference=canonical_seam(params), deviation={}, moves={}, runs={})
     for name, settings in variants.items():
         plan = plan_demonstration(t, tip, frame.origin, frame.rotation, settings)
         programmed = planned_seam_paths(plan)["seam-1"]
@@ -258,37 +288,53 @@ def _one_demonstration(campaign: Campaign, seed: int, frame, other_frame, publis
                                      ("arcs_recalibrated", (other_frame.origin, other_frame.rotation)),
                                      ("arcs_published_method", (published_frame.origin, published_frame.rotation))):
         plan = plan_demonstration(t, tip, origin, rotation, variants["arcs"])
-        out["runs"][name] = to_trace(executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed))
+        pen = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed)
+        out["runs"][name] = to_trace(pen)
+        if name == "arcs_true_frame":
+            out["true_frame_run"], out["world"] = TrueFrameRun(pen, R, offset, seed), world
     if any(len(run) == 0 for run in out["runs"].values()):
         out.pop("demo")  # planned with another frame the seam was not found: a failure, counted
     return out
 
 
-def published_runs(campaign: Campaign, published_frames: list) -> tuple[object, list[np.ndarray], list[int]]:
-    """(reference, pen traces in the plate's frame, the calibration each was planned with) of the
-    published procedure alone: each demonstration planned (lines + arcs) with one of the published
-    method's frames and executed, as `arcs_published_method` of the demonstration stage (for the
-    smaller ablation campaigns)."""
-    groups = max(1, min(REPRODUCIBILITY_GROUPS, len(published_frames), campaign.demonstrations // 2))
-    settings, reference, traces, labels = _variants(campaign)["arcs"], None, [], []
-    pen = campaign.drawn_on_paper
+def true_frame_runs(campaign: Campaign) -> tuple[object, list[TrueFrameRun], object]:
+    """(reference, runs, world) of the published procedure's demonstrations, each planned (lines +
+    arcs) with the true frame and executed; `calibrated_sheets` then gives each calibration's
+    campaign (for the smaller ablation campaigns)."""
+    settings, reference, runs, world = _variants(campaign)["arcs"], None, [], None
     for d in range(campaign.demonstrations):
         seed = campaign.seed * 1000 + 500 + d
         scenario = tracked_scenario("s_seam", seed, campaign.profile)
         params = scenario.seams["seam-1"]["params"]
         R, offset = canonical_transform(params)
-        frame = published_frames[d % groups]
-        plan = plan_demonstration(scenario.t_s, scenario.tip_mocap_mm, frame.origin, frame.rotation, settings)
-        trace = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed)
-        if len(trace):
+        world = scenario.world
+        plan = plan_demonstration(scenario.t_s, scenario.tip_mocap_mm, world.user_origin_mm,
+                                  world.R_mocap_from_user, settings)
+        pen = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed)
+        if len(pen):
             reference = canonical_seam(params)
-            trace = (trace - offset) @ R.T
-            if pen:
-                trace[:, 2] = 0.0
-                trace = scanned(trace, campaign.profile, seed)
-            traces.append(trace)
-            labels.append(d % groups)
-    return reference, traces, labels
+            runs.append(TrueFrameRun(pen, R, offset, seed))
+    return reference, runs, world
+
+
+def calibrated_check(campaign: Campaign, reference, runs: list[TrueFrameRun], executed: list[np.ndarray],
+                     frames: list, world) -> dict:
+    """How far `calibrated_sheets` is from executing: run i planned with frames[i] and executed
+    (`executed[i]`) against the true-frame run moved by that frame's error; the largest difference of
+    a run's median and of its max distance from the seam (mm), over the runs."""
+    median_mm = max_mm = 0.0
+    for run, trace, frame in zip(runs, executed, frames):
+        moved = reference.distance_to(calibrated_sheets(campaign, [run], frame, world)[0])
+        ran = reference.distance_to(trace)
+        median_mm = max(median_mm, abs(float(np.median(moved) - np.median(ran))))
+        max_mm = max(max_mm, abs(float(moved.max() - ran.max())))
+    return {"runs": len(executed), "median_difference_mm": median_mm, "max_difference_mm": max_mm}
+
+
+def shared_calibration_campaigns(campaign: Campaign, runs: list[TrueFrameRun], frames: list, world):
+    """(calibration index, its sheets) for each frame: the campaigns that calibrate once (lazily, one
+    campaign's traces in memory at a time)."""
+    return ((k, calibrated_sheets(campaign, runs, frame, world)) for k, frame in enumerate(frames))
 
 
 def _demonstration_stage(campaign: Campaign, fitted: dict[str, list], step: Callable[[str], None]) -> tuple[dict, dict]:
@@ -298,7 +344,7 @@ def _demonstration_stage(campaign: Campaign, fitted: dict[str, list], step: Call
     # at least two runs per group, so each group has its own scatter
     groups = max(1, min(REPRODUCIBILITY_GROUPS, len(frames), campaign.demonstrations // 2))
     variants = list(_variants(campaign))
-    found, demos_canonical, run_groups, reference = [], [], [], None
+    found, demos_canonical, run_groups, reference, true_runs, world = [], [], [], None, [], None
     runs = {name: [] for name in [*variants, "arcs_true_frame", "arcs_recalibrated", "arcs_published_method"]}
     deviations, move_counts = {name: [] for name in variants}, {name: [] for name in variants}
     for d in range(campaign.demonstrations):
@@ -308,8 +354,9 @@ def _demonstration_stage(campaign: Campaign, fitted: dict[str, list], step: Call
         found.append(one["seams_found"])
         if "demo" not in one:
             continue
-        reference = one["reference"]
+        reference, world = one["reference"], one["world"]
         demos_canonical.append(one["demo"])
+        true_runs.append(one["true_frame_run"])
         run_groups.append(d % groups)
         for name in variants:
             deviations[name].append(one["deviation"][name])
@@ -333,10 +380,13 @@ def _demonstration_stage(campaign: Campaign, fitted: dict[str, list], step: Call
                      if name not in ("arcs_recalibrated", "arcs_published_method")}
         for name in ("arcs_recalibrated", "arcs_published_method"):
             execution[name] = stages.execution_section(reference, runs[name], run_groups)
-        # the published runs as campaigns that calibrate once (the runs of one calibration), and the
-        # other reading: each scanned trace registered onto the channel in the plane
+        # campaigns that calibrate once: each of the published method's calibrations with every
+        # demonstration (the true-frame runs moved by its error, checked against the runs executed
+        # with the first few); and the other reading: each scanned trace registered onto the channel
         execution["arcs_shared_calibration"] = stages.shared_calibration_section(
-            reference, runs["arcs_published_method"], run_groups)
+            reference, shared_calibration_campaigns(campaign, true_runs, published, world))
+        execution["arcs_shared_calibration"]["calibrated_check"] = calibrated_check(
+            campaign, reference, true_runs, runs["arcs_published_method"], [published[g] for g in run_groups], world)
         execution["arcs_registered"] = stages.execution_section(
             reference, register_in_plane(reference, runs["arcs_published_method"]))
     raw = {"reference": reference, "demos_canonical": demos_canonical, "runs": runs}

@@ -2,6 +2,8 @@
 imports, the UI formats stored reports with it)."""
 from __future__ import annotations
 
+import statistics
+
 
 def format_validation(rows: list[dict]) -> str:
     lines = ["| figure | published | simulated paper cell | ratio | within 30 % |", "|---|---|---|---|---|"]
@@ -47,7 +49,8 @@ def format_real_cell(section: dict) -> str:
     parts = [f"Cell profile: {section['profile']['name']}",
              "\nThe published real figures, reproduced (published method, published procedure):\n"
              + format_validation(section["validation"]),
-             _format_campaigns(section.get("form_campaigns")),
+             _format_campaigns(section.get("form_campaigns"), section.get("form_campaigns_within"),
+                               section.get("form_calibrated_check"), section.get("form_campaigns_interval_95")),
              "\nForm error, the runs of several calibrations pooled:\n"
              + format_validation(section.get("validation_pooled_form") or []),
              "\nForm error, registered reading:\n" + format_validation(section["validation_registered_form"]),
@@ -81,11 +84,32 @@ def _format_demo_methods(methods: dict) -> str:
     return "\n".join(lines)
 
 
-def _format_campaigns(campaigns) -> str:
+def _percentiles(values: list[float]) -> list[float]:
+    """P10, P25, median, P75, P90 (linear interpolation, as numpy's default)."""
+    if len(values) < 2:
+        return [float(values[0])] * 5
+    cuts = statistics.quantiles(values, n=20, method="inclusive")  # 5 %, 10 %, ... 95 %
+    return [cuts[1], cuts[4], cuts[9], cuts[14], cuts[17]]
+
+
+def _format_campaigns(campaigns, within=None, check=None, interval=None) -> str:
+    """The spread of the campaigns' form figures (one calibration each) and how many lie within 30 %."""
     if not campaigns:
         return ""
-    lines = ["\nForm error of each campaign (one calibration, its runs):\n",
-             "| calibration | runs | median / IQR / max (mm) |", "|---|---|---|"]
-    for c in campaigns:
-        lines.append(f"| {c['calibration']} | {c['runs']} | {c['median']:.3f} / {c['iqr']:.3f} / {c['max']:.3f} |")
+    lines = [f"\nForm error of the {len(campaigns)} campaigns (one calibration each, all its runs): "
+             "percentiles over the campaigns\n",
+             "| figure | P10 | P25 | median (95 % interval) | P75 | P90 | campaigns within 30 % of the published |",
+             "|---|---|---|---|---|---|---|"]
+    for key in ("median", "iqr", "max"):
+        p = [f"{v:.3f}" for v in _percentiles([c[key] for c in campaigns])]
+        if interval and key in interval:
+            p[2] += f" ({interval[key][0]:.3f}-{interval[key][1]:.3f})"
+        count = "" if not within else f"{within[key]} of {within['campaigns']}"
+        lines.append(f"| {key} (mm) | " + " | ".join(p) + f" | {count} |")
+    if within:
+        lines.append(f"\nAll three within 30 % at once: {within['all_three']} of {within['campaigns']} campaigns.")
+    if check:
+        lines.append(f"The campaigns move the true-frame runs by each calibration's error; against the "
+                     f"{check['runs']} runs executed with their own calibration they differ by at most "
+                     f"{check['median_difference_mm']:.4f} mm in a run's median, {check['max_difference_mm']:.4f} mm in its max.")
     return "\n".join(lines)

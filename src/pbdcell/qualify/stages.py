@@ -5,6 +5,8 @@ Each function takes the measurements of one stage and returns a JSON-able sectio
 """
 from __future__ import annotations
 
+from typing import Iterable
+
 import numpy as np
 
 from pbdcell.seams import SeamPath
@@ -115,20 +117,27 @@ def execution_section(reference: SeamPath, traces: list[np.ndarray], groups: lis
 SHARED_KEYS = ("median", "iqr", "max")
 
 
-def shared_calibration_section(reference: SeamPath, traces: list[np.ndarray], groups: list[int]) -> dict:
+def shared_calibration_section(reference: SeamPath, campaigns: Iterable[tuple[int, list[np.ndarray]]]) -> dict:
     """The form error as a campaign that calibrates once and then demonstrates repeatedly reads it:
-    the runs planned with one calibration (one label of `groups`) are one such campaign. Per
-    campaign its median / IQR / max (pooled over its runs); `figures` the median of each over the
-    campaigns, with their lowest and highest (the spread of what one such campaign finds)."""
-    labels = np.asarray(groups)
-    campaigns = []
-    for g in np.unique(labels):
-        mine = [trace for trace, label in zip(traces, labels) if label == g]
-        e = fig.error_distribution(np.concatenate([reference.distance_to(t) for t in mine]), "mm", "form error")
-        campaigns.append({"calibration": int(g), "runs": len(mine), **{k: e[k]["value"] for k in SHARED_KEYS}})
-    n = len(campaigns)
-    figures = {k: fig.figure(np.median([c[k] for c in campaigns]), "mm", n,
+    `campaigns` (calibration, the traces of its runs). Per campaign its median / IQR / max (pooled over
+    its runs); `figures` the median of each over the campaigns, with their lowest and highest (the
+    spread of what one such campaign finds)."""
+    read, runs = [], 0
+    for calibration, traces in campaigns:
+        if not traces:
+            continue
+        e = fig.error_distribution(np.concatenate([reference.distance_to(t) for t in traces]), "mm", "form error")
+        read.append({"calibration": int(calibration), "runs": len(traces), **{k: e[k]["value"] for k in SHARED_KEYS}})
+        runs += len(traces)
+    n = len(read)
+    figures = {k: fig.figure(np.median([c[k] for c in read]), "mm", n,
                              f"form error {k}, one calibration shared by a campaign's runs: median over {n} campaigns",
-                             low=min(c[k] for c in campaigns), high=max(c[k] for c in campaigns))
+                             low=min(c[k] for c in read), high=max(c[k] for c in read))
                for k in SHARED_KEYS}
-    return {"runs": len(traces), "campaigns": campaigns, "figures": figures}
+    return {"runs": runs, "campaigns": read, "figures": figures}
+
+
+def grouped(traces: list[np.ndarray], groups: list[int]) -> list[tuple[int, list[np.ndarray]]]:
+    """(group, its traces) for each group label, in label order."""
+    labels = np.asarray(groups)
+    return [(int(g), [t for t, label in zip(traces, labels) if label == g]) for g in np.unique(labels)]

@@ -9,12 +9,14 @@ and with all but that group, and `shares` says how much of each figure each grou
 from __future__ import annotations
 
 from dataclasses import replace
+
+import numpy as np
 from typing import Callable
 
 from pbdcell.simulation.realcell import GROUPS
 
-from .campaign import Campaign, _calibration_stage, published_runs
-from .stages import execution_section, shared_calibration_section
+from .campaign import Campaign, _calibration_stage, shared_calibration_campaigns, true_frame_runs
+from .stages import shared_calibration_section
 from .real_cell_tables import format_real_cell, format_validation  # noqa: F401 (re-exported)
 
 # Antonelli & Astanin 2016, the real cell (method.md): name -> (value, unit, what)
@@ -56,6 +58,34 @@ def real_figures(calibration: dict, execution: dict, *, method: str = "paper",
     return out
 
 
+FORM_FIGURES = {"median": "form_median", "iqr": "form_iqr", "max": "form_max"}
+
+
+def campaigns_within(campaigns: list[dict]) -> dict:
+    """How many of the campaigns (one calibration each) read each form figure within 30 % of the
+    published one, and all three at once: where the paper's one campaign lies among the model's."""
+    def within(c, key):
+        return abs(c[key] / PUBLISHED_REAL[FORM_FIGURES[key]][0] - 1) <= TOLERANCE
+    out = {key: sum(within(c, key) for c in campaigns) for key in FORM_FIGURES}
+    out["all_three"] = sum(all(within(c, key) for key in FORM_FIGURES) for c in campaigns)
+    out["campaigns"] = len(campaigns)
+    return out
+
+
+def campaigns_interval(campaigns: list[dict], draws: int = 2000, seed: int = 0) -> dict:
+    """figure -> [low, high]: 95 % interval of the median over the campaigns (bootstrap over the
+    campaigns, seeded): how well the campaigns drawn pin down the model's typical campaign."""
+    if len(campaigns) < 2:
+        return {}
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(campaigns), size=(draws, len(campaigns)))
+    out = {}
+    for key in FORM_FIGURES:
+        medians = np.median(np.array([c[key] for c in campaigns])[picks], axis=1)
+        out[key] = [float(v) for v in np.percentile(medians, [2.5, 97.5])]
+    return out
+
+
 def validation_rows(figures: dict, samples: dict | None = None) -> list[dict]:
     """One row per published real figure in `figures` (all nine if present)."""
     rows = []
@@ -75,9 +105,10 @@ def campaign_figures(campaign: Campaign, *, method: str = "paper") -> dict:
     calibration, frames = _calibration_stage(campaign, lambda _: None)
     execution = {}
     if campaign.demonstrations:
-        reference, traces, labels = published_runs(campaign, frames["paper"])
-        if traces:
-            execution[FORM_READING] = shared_calibration_section(reference, traces, labels)
+        reference, runs, world = true_frame_runs(campaign)
+        if runs:
+            execution[FORM_READING] = shared_calibration_section(
+                reference, shared_calibration_campaigns(campaign, runs, frames["paper"], world))
     return real_figures(calibration, execution, method=method)
 
 
@@ -157,12 +188,16 @@ def real_cell_stage(campaign: Campaign, stages: dict, progress: Callable[[str], 
     return {
         "profile": campaign.profile.to_dict(),
         "form_reading": f"{FORM_READING}: scanned pen traces in the cell's frame; each campaign calibrates once by "
-                        "the published method and plans its demonstrations with that calibration (as the cell is "
-                        "used); the median over the campaigns, their range in `campaigns`. Beside it: "
+                        "the published method and plans every demonstration with that calibration (as the cell is "
+                        "used), one campaign per calibration; the median over the campaigns, their range in "
+                        "`campaigns`. Beside it: "
                         f"{POOLED_READING}, the runs of several calibrations pooled, and {REGISTERED_READING}, each "
                         "trace moved by its best rigid motion in the plane",
         "validation": validation_rows(published),
         "form_campaigns": (execution.get(FORM_READING) or {}).get("campaigns"),
+        "form_campaigns_within": campaigns_within((execution.get(FORM_READING) or {}).get("campaigns") or []),
+        "form_campaigns_interval_95": campaigns_interval((execution.get(FORM_READING) or {}).get("campaigns") or []),
+        "form_calibrated_check": (execution.get(FORM_READING) or {}).get("calibrated_check"),
         "validation_pooled_form": validation_rows({k: v for k, v in pooled.items() if k.startswith("form")}),
         "validation_registered_form": validation_rows({k: v for k, v in registered.items() if k.startswith("form")}),
         "methods": methods,
