@@ -26,7 +26,7 @@ def test_the_ablation_runs_the_reports_published_procedure(small):
     reference, runs, world = cp.true_frame_runs(SMALL)
     assert len(runs) == len(demo["runs"]["arcs_true_frame"]) == 2
     for run, reported in zip(runs, demo["runs"]["arcs_true_frame"]):
-        assert np.array_equal(cp.sheet_trace(SMALL, run, run.pen_user_mm), reported)
+        assert np.array_equal(cp.sheet_trace(SMALL, run.sheet, run.pen_user_mm), reported)
     figures = campaign_figures(SMALL)
     section = demo["execution"][FORM_READING]
     assert [c["runs"] for c in section["campaigns"]] == [2, 2]  # each calibration a campaign of every run
@@ -56,7 +56,7 @@ def test_the_published_runs_are_read_off_the_scanned_sheet(small):
     drawn_campaign = replace(SMALL, ablate=("without", "scan"))
     p = SMALL.profile.on("scan.scanner")
     for run in runs:
-        ours, pen = cp.sheet_trace(SMALL, run, run.pen_user_mm), cp.sheet_trace(drawn_campaign, run, run.pen_user_mm)
+        ours, pen = cp.sheet_trace(SMALL, run.sheet, run.pen_user_mm), cp.sheet_trace(drawn_campaign, run.sheet, run.pen_user_mm)
         moved = np.linalg.norm(ours - pen, axis=1)
         assert 0 < moved.mean() and moved.max() < 5 * p.rms_mm  # the scanner's distortion, nothing else
         assert (ours[:, 2] == pen[:, 2]).all()

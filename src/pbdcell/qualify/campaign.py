@@ -217,22 +217,29 @@ def _variants(campaign: Campaign) -> dict[str, PlannerSettings]:
 
 
 @dataclass(frozen=True)
-class TrueFrameRun:
-    """A demonstration planned with the true frame and executed (the robot's errors included): its pen
-    points in the user frame, the plate it was drawn on and the run's seed (its scan's)."""
-    pen_user_mm: np.ndarray
+class Sheet:
+    """Where a demonstration's plate lies (its sheet is read in the plate's frame), and the run's seed
+    (its scan's)."""
     R_plate_from_user: np.ndarray
     plate_origin_user_mm: np.ndarray
     seed: int
 
 
-def sheet_trace(campaign: Campaign, run: TrueFrameRun, pen_user_mm: np.ndarray) -> np.ndarray:
-    """Pen points (user frame) as read off the run's sheet, in the plate's frame: a felt pen draws
-    on the paper whatever its height, and the sheet is scanned."""
-    trace = (np.asarray(pen_user_mm) - run.plate_origin_user_mm) @ run.R_plate_from_user.T
+@dataclass(frozen=True)
+class TrueFrameRun:
+    """A demonstration planned with the true frame and executed (the robot's errors included): its pen
+    points in the user frame and its sheet."""
+    pen_user_mm: np.ndarray
+    sheet: Sheet
+
+
+def sheet_trace(campaign: Campaign, sheet: Sheet, pen_user_mm: np.ndarray) -> np.ndarray:
+    """Pen points (user frame) as read off the sheet, in the plate's frame: a felt pen draws on the
+    paper whatever its height, and the sheet is scanned."""
+    trace = (np.asarray(pen_user_mm) - sheet.plate_origin_user_mm) @ sheet.R_plate_from_user.T
     if campaign.drawn_on_paper:
         trace[:, 2] = 0.0
-        trace = scanned(trace, campaign.profile, run.seed)
+        trace = scanned(trace, campaign.profile, sheet.seed)
     return trace
 
 
@@ -248,11 +255,11 @@ def calibrated_sheets(campaign: Campaign, runs: list[TrueFrameRun], frame, world
     """The sheets of a campaign that calibrates once with `frame` and executes every run.
 
     Each true-frame run moved by the frame's error: planning is rigid (lines and arcs fitted to the
-    points as they lie), and the robot's errors change by far less than a micrometre over the
-    millimetre a calibration moves a pose. The report checks this against the runs it executes
-    with the published frames (`calibrated_check`)."""
+    points as they lie), and the robot's errors barely change over the millimetre a calibration
+    moves a pose. The report checks this against the runs it executes with the published frames
+    (`calibrated_check`)."""
     A, b = frame_error(frame, world)
-    return [sheet_trace(campaign, run, run.pen_user_mm @ A.T + b) for run in runs]
+    return [sheet_trace(campaign, run.sheet, run.pen_user_mm @ A.T + b) for run in runs]
 
 
 def _one_demonstration(campaign: Campaign, seed: int, frame, other_frame, published_frame) -> dict:
@@ -263,10 +270,10 @@ def _one_demonstration(campaign: Campaign, seed: int, frame, other_frame, publis
     scenario = tracked_scenario("s_seam", seed, campaign.profile)
     params = scenario.seams["seam-1"]["params"]
     R, offset = canonical_transform(params)
-    plate = TrueFrameRun(np.zeros((0, 3)), R, offset, seed)
+    sheet = Sheet(R, offset, seed)
 
     def to_trace(p_user):
-        return sheet_trace(campaign, plate, p_user)
+        return sheet_trace(campaign, sheet, p_user)
 
     t, tip = scenario.t_s, scenario.tip_mocap_mm
     variants = _variants(campaign)
@@ -291,7 +298,7 @@ def _one_demonstration(campaign: Campaign, seed: int, frame, other_frame, publis
         pen = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed)
         out["runs"][name] = to_trace(pen)
         if name == "arcs_true_frame":
-            out["true_frame_run"], out["world"] = TrueFrameRun(pen, R, offset, seed), world
+            out["true_frame_run"], out["world"] = TrueFrameRun(pen, sheet), world
     if any(len(run) == 0 for run in out["runs"].values()):
         out.pop("demo")  # planned with another frame the seam was not found: a failure, counted
     return out
@@ -313,7 +320,7 @@ def true_frame_runs(campaign: Campaign) -> tuple[object, list[TrueFrameRun], obj
         pen = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed)
         if len(pen):
             reference = canonical_seam(params)
-            runs.append(TrueFrameRun(pen, R, offset, seed))
+            runs.append(TrueFrameRun(pen, Sheet(R, offset, seed)))
     return reference, runs, world
 
 
