@@ -129,6 +129,16 @@ def test_the_paper_cell_report_sets_every_real_figure_beside_the_published_one(t
     assert qualify_main(["--simulated", "--quick", "--no-progress", "--out", str(tmp_path / "paper")]) == 0
     report = json.loads((tmp_path / "paper" / "report.json").read_text())
     assert report["inputs"]["campaign"]["cell"] == "paper" and "paper" in report["title"]
+    # the HTML report carries the validation as tables: each published figure beside the simulated one
+    html = (tmp_path / "paper" / "report.html").read_text()
+    assert "The simulated real cell against the published real figures" in html
+    assert "<th>figure</th><th>published</th><th>simulated paper cell</th>" in html
+    assert html.count("<td>form error, S channel, median (mm)</td>") >= 3  # the reading used, pooled, registered
+    assert "|---|" not in html
+    # the robot has errors on this cell: the budget and the summary say so, not "exact by construction"
+    robot_rows = [r for r in report["budget"] if r["stage"].startswith("robot")]
+    assert len(robot_rows) == 2 and all("the robot model acts on the executed path" in r["how"] for r in robot_rows)
+    assert "exact" not in report["summary"]
     real = report["stages"]["real_cell"]
     assert [r["figure"] for r in real["validation"]] == [
         "origin_sigma_x", "origin_sigma_y", "origin_sigma_z", "x_angle_mean", "x_angle_sigma", "transverse_1m",

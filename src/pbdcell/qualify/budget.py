@@ -65,7 +65,11 @@ def error_budget(stages: dict, *, simulated: bool) -> list[dict]:
     tip_worst = max((_value(tip, "figures", f"sigma_{a}") for a in tip_axes), default=None)
     origin = [_value(cal, "figures", f"origin_sigma_{a}") for a in "xyz"]
     origin_rss = fig.rss(origin) if cal else None
+    robot = {k: v for k, v in (((stages.get("real_cell") or {}).get("profile") or {}).get("sources") or {}).items()
+             if k.startswith("robot.")}
     nothing = "simulated: exact by construction, so not measured" if simulated else "not recorded by the cell"
+    modelled = ("simulated: the robot model acts on the executed path ({}), not measured on its own; its share of "
+                "the form error is in the real cell's budget by ablation")
     rows = [
         _row("CMM of the pointer", "pointer_cmm", None, None,
              "the pointer model is taken as measured; the cell has no reference to check it against"),
@@ -86,8 +90,12 @@ def error_budget(stages: dict, *, simulated: bool) -> list[dict]:
              _value((demo.get("approximation") or {}).get("arcs"), "figures", "max"),
              _samples((demo.get("approximation") or {}).get("arcs"), "figures", "max"),
              "program vs smoothed demonstration, every seam planned"),
-        _row("robot user frame definition", "robot_frame", None, None, nothing),
-        _row("robot repeatability", "robot", None, None, nothing + " (datasheet ISO 9283 RP 0.05 mm)"),
+        _row("robot user frame definition", "robot_frame", None, None,
+             modelled.format(f"three touches, {robot['robot.user_frame']['touch_sigma_mm']:g} mm each")
+             if "robot.user_frame" in robot else nothing),
+        _row("robot repeatability", "robot", None, None,
+             modelled.format(f"ISO 9283 RP {robot['robot.repeatability']['rp_mm']:g} mm")
+             if "robot.repeatability" in robot else nothing + " (datasheet ISO 9283 RP 0.05 mm)"),
     ]
     # near the origin: the 1 m extrapolation is a different place on the work, not a further error
     near_origin = [rows[i]["measured_mm"] for i in (2, 3, 5, 6)]

@@ -18,8 +18,10 @@ def assemble_report(stages: dict, *, simulated: bool, inputs: dict, missing: lis
         cell = (inputs.get("campaign") or {}).get("cell", "ideal")
         title = (f"pbdcell qualification: simulated cell, profile '{cell}' "
                  + ("(published noise model only)" if cell == "ideal" else "(the real cell's error sources)"))
+        executed = ("the exact motion model" if cell == "ideal" else
+                    "the motion model through the robot's error sources (accuracy, TCP, taught frame, pen)")
         summary = ("A scripted campaign on the simulated cell: pointer on a support, repeated calibrations, "
-                   "repeated demonstrations of the S seam, planned and executed by the exact motion model, "
+                   f"repeated demonstrations of the S seam, planned and executed by {executed}, "
                    "measured against the simulator's truth. Every figure states how many samples it rests on.")
     else:
         title = "pbdcell qualification: recorded cell"

@@ -4,6 +4,8 @@ from __future__ import annotations
 import base64
 import html
 
+from .real_cell_tables import format_real_cell
+
 STAGE_TITLES = {
     "tip": "1. Tip repeatability (pointer on a fixed support)",
     "calibration": "2. Calibration repeatability over repeated acquisitions",
@@ -103,6 +105,32 @@ def _side_by_side_table(rows: list[dict]) -> str:
                    for r in rows])
 
 
+def _numeric(text: str) -> bool:
+    return bool(text) and text.lstrip("+-")[:1].isdigit()
+
+
+def _markdown(text: str) -> str:
+    """The real-cell tables (`real_cell_tables`: pipe tables with a header and its rule, and plain
+    lines) as HTML. Our own fixed output of two constructs: not worth a Markdown library in every image."""
+    out, rows = [], []
+
+    def tables_out() -> None:
+        if rows:
+            body = [r for r in rows[1:] if not all(set(c) <= set("-: ") for c in r)]
+            out.append(_table(rows[0], [[_cell(_text(c), _numeric(c)) for c in r] for r in body]))
+            rows.clear()
+
+    for line in text.splitlines():
+        if line.startswith("|"):
+            rows.append([c.strip() for c in line.strip().strip("|").split("|")])
+            continue
+        tables_out()
+        if line.strip():
+            out.append(f"<p class='note'>{_text(line.strip())}</p>")
+    tables_out()
+    return "\n".join(out)
+
+
 def render_report(report: dict, images: dict[str, bytes], notes: dict[str, str] | None = None) -> str:
     """The HTML page: summary tables first, then one section per stage with its figures and plots.
 
@@ -117,6 +145,9 @@ def render_report(report: dict, images: dict[str, bytes], notes: dict[str, str] 
     parts += ["<h2>Error budget, camera to weld</h2>",
               "<p class='note'>Repeatability of each stage; rows the cell cannot measure are marked unknown.</p>",
               _budget_table(report["budget"])]
+    if report["stages"].get("real_cell"):
+        parts += ["<h2>The simulated real cell against the published real figures</h2>",
+                  _markdown(format_real_cell(report["stages"]["real_cell"]))]
     for stage, title in STAGE_TITLES.items():
         section = report["stages"].get(stage)
         if section is None:
