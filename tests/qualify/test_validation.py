@@ -112,3 +112,15 @@ def test_the_interval_of_the_campaigns_median_holds_the_median_and_narrows_with_
         assert low < np.median([c["median"] for c in drawn]) < high
     assert np.diff(campaigns_interval(many)["median"]) < np.diff(campaigns_interval(few)["median"])
     assert campaigns_interval(few[:1]) == {}
+
+
+def test_another_cell_of_the_profile_draws_its_own_static_errors_whatever_is_ablated():
+    from pbdcell.qualify.simulated import _parser
+    from pbdcell.simulation.realcell.robot import tcp_offset_mm
+    args = _parser().parse_args(["--cell-seed", "3"])
+    other = replace(cp.Campaign(), cell_seed=args.cell_seed)
+    assert other.profile.seed == 3 and replace(other, ablate=("without", "scan")).profile.seed == 3
+    assert cp.Campaign().profile.seed == 0  # the report's cell unless asked
+    assert not np.allclose(tcp_offset_mm(other.profile), tcp_offset_mm(cp.Campaign().profile))
+    # a scenario of another cell is another scenario: never one tracked on the first
+    assert cp._scenario_key("s_seam", 1, other.profile) != cp._scenario_key("s_seam", 1, cp.Campaign().profile)

@@ -8,7 +8,7 @@ in, (report sections, raw arrays for plots) out.
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -39,6 +39,7 @@ REPRODUCIBILITY_GROUPS = 5  # recalibrations the demonstrations are shared out o
 class Campaign:
     seed: int = 1
     cell: str = "paper"              # error profile of the simulated cell (pbdcell.simulation.realcell)
+    cell_seed: int = 0               # which cell of that profile: its static errors (fields, TCP, taught frame)
     ablate: tuple = ()               # ("only" | "without", source or group names...): an ablation of the cell
     ablation_calibrations: int = 16  # per ablated cell (each group alone, all but each group)
     ablation_demonstrations: int = 4
@@ -62,7 +63,7 @@ class Campaign:
 
     @property
     def profile(self):
-        profile = cell_profile(self.cell)
+        profile = replace(cell_profile(self.cell), seed=self.cell_seed)
         if self.ablate:
             how, *names = self.ablate
             profile = profile.only(*names) if how == "only" else profile.without(*names)

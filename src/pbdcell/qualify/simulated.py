@@ -48,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--cell", choices=sorted(PROFILES), default="paper",
                         help="error profile of the simulated cell: paper (the published real cell, every error "
                              "source on; default) or ideal (the published tip noise and nothing else)")
+    parser.add_argument("--cell-seed", type=int, default=0,
+                        help="which simulated cell of the profile: the seed of its static errors (the bar's field, "
+                             "the TCP and taught-frame errors, the arm's accuracy; default 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     return parser
 
@@ -72,7 +75,7 @@ def plots(stages: dict, raw: dict) -> dict:
 
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
-    campaign = replace(QUICK if args.quick else Campaign(), seed=args.seed, cell=args.cell)
+    campaign = replace(QUICK if args.quick else Campaign(), seed=args.seed, cell=args.cell, cell_seed=args.cell_seed)
     progress = None if args.no_progress else ProgressBar(sys.stderr)
     started = time.monotonic()
     stages, raw = run_simulated_campaign(campaign, progress)
