@@ -5,7 +5,7 @@ The report runs one simulated cell (cell seed 0); a real cell is one draw of its
 experiments on cells 0..N-1, each with its own draws and the same operator, and prints per cell:
 - the published method: origin s_r x / y / z and X-angle mean over `calibrations` acquisitions, and
   the form error median over those calibrations as campaigns that each execute every demonstration
-  (the report's reading, `campaign.calibrated_sheets`) with how many campaigns lie within 30 % of 0.4 mm;
+  (the report's reading: `stages.shared_calibration_section`) with how many campaigns lie within 30 % of 0.4 mm;
 - pbdcell's frame (the last calibration method) and its executed S seams, each method added to the
   previous (`qualify.improved`), median / IQR / max;
 then the factor of pbdcell's best over the published real figures, cell by cell. Asserts nothing.
@@ -14,10 +14,10 @@ Run: .venv/bin/python bench/realcell_cells.py [cells (6)] [demonstrations (12)] 
 import sys
 from dataclasses import replace
 
-import numpy as np
-
 from pbdcell.qualify import improved as methods
-from pbdcell.qualify.campaign import Campaign, _calibration_stage, calibrated_sheets, true_frame_runs
+from pbdcell.qualify.campaign import Campaign, _calibration_stage, shared_calibration_campaigns, true_frame_runs
+from pbdcell.qualify.stages import shared_calibration_section
+from pbdcell.qualify.validation import campaigns_within
 
 PUBLISHED = {"origin_sigma_x": 0.8, "origin_sigma_y": 0.3, "origin_sigma_z": 0.9, "x_angle_mean": 0.13,
              "transverse_at_lever_from_mean_angle": 2.3, "median": 0.4, "max": 2.6}
@@ -26,9 +26,8 @@ PUBLISHED = {"origin_sigma_x": 0.8, "origin_sigma_y": 0.3, "origin_sigma_z": 0.9
 def one_cell(campaign: Campaign) -> dict:
     calibration, fitted = _calibration_stage(campaign, lambda _: None)
     reference, runs, world = true_frame_runs(campaign)
-    medians = [np.median(np.concatenate([reference.distance_to(t)
-                                         for t in calibrated_sheets(campaign, runs, frame, world)]))
-               for frame in fitted["paper"]]
+    shared = shared_calibration_section(reference, shared_calibration_campaigns(campaign, runs, fitted["paper"], world))
+    within = campaigns_within(shared["campaigns"])
     frames, extra = methods.improved_calibrations(campaign, None)
     session = methods.robot_assisted(campaign, extra["frames"][0])
     demos = methods.improved_demonstrations(campaign, extra["frames"], extra["fixture_reference_mm"], session,
@@ -36,8 +35,8 @@ def one_cell(campaign: Campaign) -> dict:
     ours = frames[list(frames)[-1]]["figures"]
     best = demos[list(demos)[-1]]["figures"]
     return {"published": {k: calibration["paper"]["figures"][k]["value"] for k in list(PUBLISHED)[:5]},
-            "form_median": float(np.median(medians)),
-            "within": sum(abs(m / PUBLISHED["median"] - 1) <= 0.3 for m in medians), "campaigns": len(medians),
+            "form_median": shared["figures"]["median"]["value"],
+            "within": within["median"], "campaigns": within["campaigns"],
             "pbdcell": {**{k: ours[k]["value"] for k in list(PUBLISHED)[:5]},
                         "median": best["median"]["value"], "max": best["max"]["value"]},
             "methods": {name: tuple(s["figures"][k]["value"] for k in ("median", "iqr", "max"))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pbdcell.qualify import campaign as cp
-from pbdcell.qualify.stages import grouped, shared_calibration_section
+from pbdcell.qualify.stages import shared_calibration_section
 from pbdcell.qualify.validation import FORM_READING, campaign_figures
 from pbdcell.seams import straight_seam
 
@@ -73,6 +73,11 @@ def test_robot_sources_do_not_change_the_scenarios_so_they_are_tracked_once(smal
     assert every == without_robot  # the frame does not see the robot
     robot_only = campaign_figures(replace(SMALL, demonstrations=0, ablate=("only", "robot")))
     assert robot_only["origin_sigma_x"] < 1e-6  # no mocap, operator or work error: the frames agree
+
+
+def grouped(traces, groups):
+    """(group, its traces) for each group label, in label order."""
+    return [(g, [t for t, label in zip(traces, groups) if label == g]) for g in sorted(set(groups))]
 
 
 def test_one_calibration_per_campaign_reads_each_campaigns_own_figures_and_their_median():

@@ -136,8 +136,3 @@ def shared_calibration_section(reference: SeamPath, campaigns: Iterable[tuple[in
                for k in SHARED_KEYS}
     return {"runs": runs, "campaigns": read, "figures": figures}
 
-
-def grouped(traces: list[np.ndarray], groups: list[int]) -> list[tuple[int, list[np.ndarray]]]:
-    """(group, its traces) for each group label, in label order."""
-    labels = np.asarray(groups)
-    return [(int(g), [t for t, label in zip(traces, labels) if label == g]) for g in np.unique(labels)]

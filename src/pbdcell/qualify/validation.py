@@ -9,9 +9,9 @@ and with all but that group, and `shares` says how much of each figure each grou
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Callable
 
 import numpy as np
-from typing import Callable
 
 from pbdcell.simulation.realcell import GROUPS
 
@@ -43,6 +43,7 @@ BEATEN = ("origin_sigma_x", "origin_sigma_y", "origin_sigma_z", "x_angle_mean", 
 FORM_READING = "arcs_shared_calibration"
 POOLED_READING = "arcs_published_method"
 REGISTERED_READING = "arcs_registered"
+FORM_FIGURES = {"median": "form_median", "iqr": "form_iqr", "max": "form_max"}  # reading's key -> figure
 
 
 def real_figures(calibration: dict, execution: dict, *, method: str = "paper",
@@ -54,11 +55,8 @@ def real_figures(calibration: dict, execution: dict, *, method: str = "paper",
     out["transverse_1m"] = c["transverse_at_lever_from_mean_angle"]["value"]
     if form in execution:
         e = execution[form]["figures"]
-        out.update(form_median=e["median"]["value"], form_iqr=e["iqr"]["value"], form_max=e["max"]["value"])
+        out.update({name: e[key]["value"] for key, name in FORM_FIGURES.items()})
     return out
-
-
-FORM_FIGURES = {"median": "form_median", "iqr": "form_iqr", "max": "form_max"}
 
 
 def campaigns_within(campaigns: list[dict]) -> dict:
@@ -168,6 +166,7 @@ def real_cell_stage(campaign: Campaign, stages: dict, progress: Callable[[str], 
     from .improved import improved_calibrations, improved_demonstrations, robot_assisted
 
     execution = stages.get("execution") or {}
+    shared = execution.get(FORM_READING) or {}
     published = real_figures(stages["calibration"], execution)
     registered = real_figures(stages["calibration"], execution, form=REGISTERED_READING)
     pooled = real_figures(stages["calibration"], execution, form=POOLED_READING)
@@ -194,10 +193,10 @@ def real_cell_stage(campaign: Campaign, stages: dict, progress: Callable[[str], 
                         f"{POOLED_READING}, the runs of several calibrations pooled, and {REGISTERED_READING}, each "
                         "trace moved by its best rigid motion in the plane",
         "validation": validation_rows(published),
-        "form_campaigns": (execution.get(FORM_READING) or {}).get("campaigns"),
-        "form_campaigns_within": campaigns_within((execution.get(FORM_READING) or {}).get("campaigns") or []),
-        "form_campaigns_interval_95": campaigns_interval((execution.get(FORM_READING) or {}).get("campaigns") or []),
-        "form_calibrated_check": (execution.get(FORM_READING) or {}).get("calibrated_check"),
+        "form_campaigns": shared.get("campaigns"),
+        "form_campaigns_within": campaigns_within(shared.get("campaigns") or []),
+        "form_campaigns_interval_95": campaigns_interval(shared.get("campaigns") or []),
+        "form_calibrated_check": shared.get("calibrated_check"),
         "validation_pooled_form": validation_rows({k: v for k, v in pooled.items() if k.startswith("form")}),
         "validation_registered_form": validation_rows({k: v for k, v in registered.items() if k.startswith("form")}),
         "methods": methods,
