@@ -376,3 +376,45 @@ def test_the_silence_watch_says_stalled_once_and_gives_up_on_an_unanswered_stop(
     assert slow.check(15.0, executed=0, override_percent=50) is None      # at half speed the bound is 20 s
     assert slow.check(21.0, executed=0, override_percent=50) == "stalled"
     assert SilenceWatch([], now=0.0).check(1e6, executed=0) is None       # no moves: no verdict
+
+
+class RecordingBus:
+    """What SimRobotBus needs of a service: publishers, whose messages are kept here by topic."""
+
+    def __init__(self):
+        self.sent: dict[str, list] = {}
+
+    def publisher(self, topic, **_options):
+        sent = self.sent.setdefault(topic.key.rsplit("/", 1)[-1], [])
+        return type("Publisher", (), {"send": lambda _self, message: sent.append(message)})()
+
+
+def test_the_pen_trace_of_a_run_resumed_after_a_dropped_link_has_every_move(tmp_path, make_sim):
+    """A dropped link resumes the same run (READY with the last move executed): the run's pen trace
+    counts and draws its moves from the first, not from the resume."""
+    from pbdcell.robot.sim_robot_bus import SimRobotBus
+
+    plan = many_moves_plan(30)
+    executions, bus = Executions(), RecordingBus()
+    with make_sim(tmp_path, min_move_s=0.01, on_event=executions) as sim:
+        SimRobotBus(bus, sim)
+        proxy = DroppingProxy(sim.tcp_port)
+        states = []
+        client = StreamClient("127.0.0.1", proxy.port, plan_to_records(plan), armed(), on_event=states.append,
+                              window=4, reconnect_delay_s=0.05)
+        runner = threading.Thread(target=lambda: states.append({"state": "final", "result": client.run()}))
+        try:
+            drop_at = executions.when(10)
+            runner.start()
+            assert drop_at.wait(20)
+            proxy.drop()
+            runner.join(30)
+            assert not runner.is_alive()
+        finally:
+            proxy.close()
+        whole = sim.trace(0.01)["p_mm"]  # the tool path since the controller started: this run's
+    assert states[-1] == {"state": "final", "result": "done"}
+    assert [s["resume_after"] for s in states if s["state"] == "program_loaded"][1] > 0  # it did resume
+    (trace,) = bus.sent["pen_trace"]
+    assert trace["moves"] == len(plan["moves"])
+    assert len(trace["path_mm"]) == len(whole) > 100

@@ -33,6 +33,8 @@ class SimRobotBus:
                                           seam=int(message["seam"]), t_s=float(message["t_s"]),
                                           position_mm=message["position_mm"]))
         elif event == "program_loaded":
+            if message.get("resume_after"):
+                return  # the same run, resumed after a dropped link or a restart: its trace goes on
             report = self.controller.weld_report()
             with self._lock:
                 self._run_start, self._executed = len(self.controller.trace(self.dt_s)["t_s"]), 0
