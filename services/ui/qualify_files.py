@@ -74,6 +74,17 @@ def report_table(entry: dict) -> str | None:
     return None
 
 
+def report_tables_html(entry: dict) -> str | None:
+    """A full report's summary tables as the report page renders them (HTML, every value escaped)."""
+    if entry["subject"] != "report":
+        return None
+    from pbdcell.qualify.report_html import summary_tables
+    try:
+        return summary_tables(entry["report"])
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return None
+
+
 def plot_path(root: str | None, directory: str, name: str) -> Path:
     """The path of a plot that some report in `directory` names; anything else is refused."""
     for entry in find_reports(root):

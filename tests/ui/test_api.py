@@ -23,7 +23,7 @@ def ui(ui_cell):
     full = directory / "qualify" / "full-1"  # the shape `pbdcell qualify --simulated --out` writes
     full.mkdir(parents=True)
     (full / "report.json").write_text(json.dumps({"title": "t", "plots": {"tip:density": "tip_density.png"},
-                                                  "budget": [], "side_by_side": [], "stages": {"tip": {}}}))
+                                                  "budget": [BUDGET_ROW], "side_by_side": [], "stages": {"tip": {}}}))
     (full / "tip_density.png").write_bytes(PNG)
     (full / "report.html").write_text("<html><body>qualification</body></html>")
     base = start_ui(processes, directory, "--session-ttl-s", "3", "--qualify-dir", str(directory / "qualify"))
@@ -37,6 +37,8 @@ def processes(ui_cell):
 
 
 PNG = b"\x89PNG\r\n\x1a\n" + bytes(16)
+BUDGET_ROW = {"stage": "<b>CMM of the pointer", "published_mm": 0.01, "measured_mm": None, "samples": None,
+              "status": "unknown", "how": "datasheet"}
 
 
 def logged_in(base: str, operator: str = OPERATOR, password: str = PASSWORD) -> httpx.Client:
@@ -187,6 +189,9 @@ def test_qualify_reports_and_only_their_named_plots_are_served(ui):
     assert (report["subject"], report["dir"], report["plots"]) == ("calibration", "run-1", ["hist.png"])
     assert (full["subject"], full["plots"], full["html"]) == ("report", ["tip_density.png"], True)
     assert "stages" not in full["summary"] and full["table"].startswith("| stage")
+    # the Qualify page shows the report's own summary tables, every value from the file escaped
+    assert "<table>" in full["tables_html"] and "&lt;b&gt;CMM" in full["tables_html"]
+    assert "<b>" not in full["tables_html"] and report["tables_html"] is None
     html = httpx.get(f"{ui}/api/qualify/html", params={"dir": "full-1"})
     assert html.status_code == 200 and "qualification" in html.text
     assert httpx.get(f"{ui}/api/qualify/html", params={"dir": "run-1"}).status_code == 404

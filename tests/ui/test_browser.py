@@ -6,6 +6,7 @@ leaves a screenshot in artifacts/ui/. The tests of this module run in order on o
 """
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -52,6 +53,15 @@ def cell(ui_cell):
                               "--sensitivity-trials", "4", "--no-progress", "--out", str(qualify_dir / "calibration")],
                              capture_output=True, text=True, timeout=120)
     assert harness.returncode == 0, harness.stderr
+    # a full report's summary, in the shape `pbdcell qualify --simulated --out` writes (its minutes of
+    # simulation are tests/qualify's; here only the page's rendering of it counts)
+    (qualify_dir / "full").mkdir()
+    (qualify_dir / "full" / "report.json").write_text(json.dumps({
+        "title": "t", "simulated": True, "inputs": {"campaign": {"cell": "paper"}}, "plots": {}, "stages": {},
+        "side_by_side": [{"experiment": "tip repeatability", "published": "0.15 mm", "pbdcell": "0.149 mm",
+                          "samples": 1000}],
+        "budget": [{"stage": "CMM of the pointer", "published_mm": 0.01, "measured_mm": None, "samples": None,
+                    "status": "not measured here", "how": "datasheet"}]}))
     base = start_ui(processes, directory, "--qualify-dir", str(qualify_dir))
     wait_for_health(base, tuple(services))
     session = zenoh.open(BusConfig(cell_id="test", connect=(ui_cell.endpoint,)).zenoh_config_object())
@@ -405,6 +415,11 @@ def test_qualify_page_shows_the_reports(page):
     page.wait_for_selector("#qualify section.report img")
     assert "calibration" in page.text_content("#qualify h3")
     page.wait_for_function("[...document.querySelectorAll('#qualify img')].every((i) => i.naturalWidth > 0)")
+    # the full report's summary as tables (the report page's own), its cell profile named
+    table = page.locator("#qualify .report-tables table").first
+    assert "tip repeatability" in table.text_content() and "0.149 mm" in table.text_content()
+    assert "|" not in page.text_content("#qualify .report-tables")
+    assert "paper" in page.text_content("#qualify .cell-profile")
     shot(page, "08-qualify")
 
 

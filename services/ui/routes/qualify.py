@@ -20,6 +20,7 @@ async def qualify(request: Request) -> dict:
     except qualify_files.QualifyFilesError as exc:
         raise HTTPException(409, str(exc)) from None
     reports = [{"subject": e["subject"], "dir": e["dir"], "table": qualify_files.report_table(e),
+                "tables_html": qualify_files.report_tables_html(e),
                 "cell_profile": qualify_files.cell_profile(e),
                 "plots": qualify_files.plot_names(e), "html": e["subject"] == "report",
                 "summary": {k: v for k, v in e["report"].items()

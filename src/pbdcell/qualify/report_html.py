@@ -131,6 +131,21 @@ def _markdown(text: str) -> str:
     return "\n".join(out)
 
 
+def summary_tables(report: dict) -> str:
+    """The report's summary as HTML: the published experiments side by side, the error budget and,
+    for a simulated real cell, its validation (what the UI's Qualify page shows, and the page's top)."""
+    parts = []
+    if report.get("side_by_side"):
+        parts += ["<h2>Published experiments side by side</h2>", _side_by_side_table(report["side_by_side"])]
+    parts += ["<h2>Error budget, camera to weld</h2>",
+              "<p class='note'>Repeatability of each stage; rows the cell cannot measure are marked unknown.</p>",
+              _budget_table(report["budget"])]
+    if (report.get("stages") or {}).get("real_cell"):
+        parts += ["<h2>The simulated real cell against the published real figures</h2>",
+                  _markdown(format_real_cell(report["stages"]["real_cell"]))]
+    return "\n".join(parts)
+
+
 def render_report(report: dict, images: dict[str, bytes], notes: dict[str, str] | None = None) -> str:
     """The HTML page: summary tables first, then one section per stage with its figures and plots.
 
@@ -140,14 +155,7 @@ def render_report(report: dict, images: dict[str, bytes], notes: dict[str, str] 
              f"<style>{STYLE}</style></head><body>",
              f"<h1>{_text(report['title'])}</h1>",
              f"<p class='note'>{_text(report['summary'])}</p>"]
-    if report.get("side_by_side"):
-        parts += ["<h2>Published experiments side by side</h2>", _side_by_side_table(report["side_by_side"])]
-    parts += ["<h2>Error budget, camera to weld</h2>",
-              "<p class='note'>Repeatability of each stage; rows the cell cannot measure are marked unknown.</p>",
-              _budget_table(report["budget"])]
-    if report["stages"].get("real_cell"):
-        parts += ["<h2>The simulated real cell against the published real figures</h2>",
-                  _markdown(format_real_cell(report["stages"]["real_cell"]))]
+    parts.append(summary_tables(report))
     for stage, title in STAGE_TITLES.items():
         section = report["stages"].get(stage)
         if section is None:

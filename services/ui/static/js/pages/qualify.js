@@ -25,7 +25,9 @@ export async function shown(ctx) {
       + "open the full report</a></p>" : "";
     const cell = r.cell_profile ? ` <span class="cell-profile">simulated cell: ${esc(r.cell_profile)}</span>` : "";
     return `<section class="report"><h3>${esc(r.subject)} <span class="muted">${esc(r.dir || ".")}</span>${cell}</h3>`
-      + link + (r.table ? `<pre>${esc(r.table)}</pre>` : `<pre>${esc(JSON.stringify(r.summary, null, 1))}</pre>`)
+      // tables_html: the report page's own summary tables, rendered (and escaped) by the server
+      + link + (r.tables_html ? `<div class="report-tables">${r.tables_html}</div>`
+        : r.table ? `<pre>${esc(r.table)}</pre>` : `<pre>${esc(JSON.stringify(r.summary, null, 1))}</pre>`)
       + plots + "</section>";
   }).join("") + (answer.reports.some((r) => r.html) ? "" : missing);
 }
