@@ -19,8 +19,10 @@ class QualifyFilesError(PbdError):
     """A qualification file that is not there or cannot be read."""
 
 
-def find_reports(root: str | None) -> list[dict]:
-    """[{subject, dir, report}] for every report under root (the root itself and one level down)."""
+def find_reports(root: str | None, unreadable: list[dict] | None = None) -> list[dict]:
+    """[{subject, dir, report}] for every report under root (the root itself and one level down).
+    A report that cannot be read hides nothing else: it goes to `unreadable` ({subject, dir,
+    error}) when given, and is left out."""
     if not root or not Path(root).is_dir():
         return []
     base = Path(root)
@@ -28,13 +30,24 @@ def find_reports(root: str | None) -> list[dict]:
     for directory in [base, *sorted(p for p in base.iterdir() if p.is_dir())]:
         for subject in SUBJECTS:
             path = directory / f"{subject}.json"
-            if path.is_file():
-                try:
-                    report = json.loads(path.read_text())
-                except (OSError, ValueError) as error:
-                    raise QualifyFilesError(f"{path}: {error}") from None
-                found.append({"subject": subject, "dir": str(directory.relative_to(base)), "report": report})
+            if not path.is_file():
+                continue
+            name = str(directory.relative_to(base))
+            try:
+                report = json.loads(path.read_text())
+                if not isinstance(report, dict):
+                    raise ValueError(f"expected a JSON object, got {type(report).__name__}")
+            except (OSError, ValueError, RecursionError) as error:
+                if unreadable is not None:
+                    unreadable.append({"subject": subject, "dir": name,
+                                       "error": f"{path.name}: {getattr(error, 'strerror', None) or error}"})
+                continue
+            found.append({"subject": subject, "dir": name, "report": report, "path": directory})
     return found
+
+
+def has_html(entry: dict) -> bool:
+    return entry["subject"] == "report" and (entry["path"] / "report.html").is_file()
 
 
 def plot_names(entry: dict) -> list[str]:
@@ -96,8 +109,6 @@ def plot_path(root: str | None, directory: str, name: str) -> Path:
 def html_path(root: str | None, directory: str) -> Path:
     """The self-contained report.html beside a full report in `directory`."""
     for entry in find_reports(root):
-        if entry["dir"] == directory and entry["subject"] == "report":
-            path = Path(root) / directory / "report.html"
-            if path.is_file():
-                return path
+        if entry["dir"] == directory and has_html(entry):
+            return entry["path"] / "report.html"
     raise QualifyFilesError(f"no full qualification report in {directory!r}")

@@ -26,6 +26,8 @@ def ui(ui_cell):
                                                   "budget": [BUDGET_ROW], "side_by_side": [], "stages": {"tip": {}}}))
     (full / "tip_density.png").write_bytes(PNG)
     (full / "report.html").write_text("<html><body>qualification</body></html>")
+    (directory / "qualify" / "torn").mkdir()  # a report cut short by a full disk: named, hides nothing
+    (directory / "qualify" / "torn" / "report.json").write_text('{"title": "t", "budget": [')
     base = start_ui(processes, directory, "--session-ttl-s", "3", "--qualify-dir", str(directory / "qualify"))
     wait_for_health(base, ("calibrator", "planner", "ui"))
     return base
@@ -186,6 +188,9 @@ def test_a_command_to_a_service_that_is_not_running_is_503(ui):
 def test_qualify_reports_and_only_their_named_plots_are_served(ui):
     answer = httpx.get(f"{ui}/api/qualify").json()
     full, report = sorted(answer["reports"], key=lambda r: r["dir"])
+    (torn,) = answer["unreadable"]
+    assert (torn["subject"], torn["dir"]) == ("report", "torn") and torn["error"].startswith("report.json: ")
+    assert httpx.get(f"{ui}/api/qualify/html", params={"dir": "torn"}).status_code == 404
     assert (report["subject"], report["dir"], report["plots"]) == ("calibration", "run-1", ["hist.png"])
     assert (full["subject"], full["plots"], full["html"]) == ("report", ["tip_density.png"], True)
     assert "stages" not in full["summary"] and full["table"].startswith("| stage")

@@ -420,6 +420,7 @@ def test_qualify_page_shows_the_reports(page):
     assert "tip repeatability" in table.text_content() and "0.149 mm" in table.text_content()
     assert "|" not in page.text_content("#qualify .report-tables")
     assert "paper" in page.text_content("#qualify .cell-profile")
+    assert page.locator("#qualify a", has_text="open the full report").count() == 0  # no report.html there
     shot(page, "08-qualify")
 
 

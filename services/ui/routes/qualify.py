@@ -15,18 +15,16 @@ router = APIRouter(tags=["qualify"])
 @router.get("/api/qualify", summary="Qualification reports found in the configured directory")
 async def qualify(request: Request) -> dict:
     directory = request.app.state.settings.qualify_dir
-    try:
-        found = await asyncio.to_thread(qualify_files.find_reports, directory)
-    except qualify_files.QualifyFilesError as exc:
-        raise HTTPException(409, str(exc)) from None
+    unreadable: list[dict] = []
+    found = await asyncio.to_thread(qualify_files.find_reports, directory, unreadable)
     reports = [{"subject": e["subject"], "dir": e["dir"], "table": qualify_files.report_table(e),
                 "tables_html": qualify_files.report_tables_html(e),
                 "cell_profile": qualify_files.cell_profile(e),
-                "plots": qualify_files.plot_names(e), "html": e["subject"] == "report",
+                "plots": qualify_files.plot_names(e), "html": qualify_files.has_html(e),
                 "summary": {k: v for k, v in e["report"].items()
                             if k not in ("trial_errors", "files", "plots", "stages")}}
                for e in found]
-    return plain_json({"qualify_dir": directory, "reports": reports})
+    return plain_json({"qualify_dir": directory, "reports": reports, "unreadable": unreadable})
 
 
 @router.get("/api/qualify/plot", summary="A plot named by a report", response_class=FileResponse)

@@ -12,10 +12,14 @@ export async function shown(ctx) {
   const missing = "<p class=\"muted\">The full report (tip, calibration, demonstration, path approximation, form error, "
     + "error budget) comes from <code>pbdcell qualify --simulated --out DIR</code> or "
     + "<code>pbdcell qualify report ... --out DIR</code>.</p>";
+  // a report that cannot be read is named with its error; the others show as usual
+  const unreadable = (answer.unreadable || []).map((u) => `<section class="report"><h3>${esc(u.subject)} `
+    + `<span class="muted">${esc(u.dir || ".")}</span></h3><p class="error">cannot be read: ${esc(u.error)}</p></section>`)
+    .join("");
   if (!answer.reports.length) {
     box.innerHTML = `<p>No qualification results ${answer.qualify_dir ? `in <code>${esc(answer.qualify_dir)}</code>`
       : "(the UI has no qualify_dir)"}. Run <code>pbdcell qualify calibration --out DIR</code> and start the UI with `
-      + "<code>--qualify-dir DIR</code>.</p>" + missing;
+      + "<code>--qualify-dir DIR</code>.</p>" + unreadable + missing;
     return;
   }
   box.innerHTML = answer.reports.map((r) => {
@@ -29,5 +33,5 @@ export async function shown(ctx) {
       + link + (r.tables_html ? `<div class="report-tables">${r.tables_html}</div>`
         : r.table ? `<pre>${esc(r.table)}</pre>` : `<pre>${esc(JSON.stringify(r.summary, null, 1))}</pre>`)
       + plots + "</section>";
-  }).join("") + (answer.reports.some((r) => r.html) ? "" : missing);
+  }).join("") + unreadable + (answer.reports.some((r) => r.html) ? "" : missing);
 }
