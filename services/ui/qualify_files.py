@@ -20,7 +20,8 @@ class QualifyFilesError(PbdError):
 
 
 def find_reports(root: str | None, unreadable: list[dict] | None = None) -> list[dict]:
-    """[{subject, dir, report}] for every report under root (the root itself and one level down).
+    """[{subject, dir, report, path}] for every report under root (the root itself and one level
+    down; `dir` relative to root, `path` the directory itself).
     A report that cannot be read hides nothing else: it goes to `unreadable` ({subject, dir,
     error}) when given, and is left out."""
     if not root or not Path(root).is_dir():
