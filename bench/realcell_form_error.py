@@ -24,6 +24,7 @@ import numpy as np
 from pbdcell.qualify.campaign import (REPRODUCIBILITY_GROUPS, Campaign, _calibration_stage, calibrated_sheets,
                                       tracked_scenario, true_frame_runs)
 from pbdcell.qualify.registration import register_in_plane
+from pbdcell.qualify.validation import FORM_FIGURES, campaigns_within
 
 PUBLISHED = (0.4, 0.6, 2.6)
 
@@ -69,10 +70,10 @@ def main(demonstrations: int = 12, calibrations: int = 10) -> None:
         if len(per) > 1:
             _row(cell, "  lowest of the campaigns", per.min(axis=0))
             _row(cell, "  highest of the campaigns", per.max(axis=0))
-            within = np.abs(per / PUBLISHED - 1) <= 0.3
-            counts = " / ".join(str(n) for n in within.sum(axis=0))
+            within = campaigns_within([dict(zip(FORM_FIGURES, row)) for row in per])
+            counts = " / ".join(str(within[key]) for key in FORM_FIGURES)
             print(f"| {cell} | campaigns within 30 %: median / IQR / max; all three | {counts}; "
-                  f"{within.all(axis=1).sum()} | of {len(per)} |")
+                  f"{within['all_three']} | of {within['campaigns']} |")
             _row(cell, f"pooled over {groups} calibrations", _figures(reference, pooled))
         _row(cell, "registered, each trace", _figures(reference, registered))
         _row(cell, "registered jointly per campaign: median", np.median(joint, axis=0))

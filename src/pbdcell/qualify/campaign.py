@@ -225,6 +225,9 @@ class Sheet:
     plate_origin_user_mm: np.ndarray
     seed: int
 
+    def to_plate(self, points_user_mm) -> np.ndarray:
+        return (np.asarray(points_user_mm) - self.plate_origin_user_mm) @ self.R_plate_from_user.T
+
 
 @dataclass(frozen=True)
 class TrueFrameRun:
@@ -237,7 +240,7 @@ class TrueFrameRun:
 def sheet_trace(campaign: Campaign, sheet: Sheet, pen_user_mm: np.ndarray) -> np.ndarray:
     """Pen points (user frame) as read off the sheet, in the plate's frame: a felt pen draws on the
     paper whatever its height, and the sheet is scanned."""
-    trace = (np.asarray(pen_user_mm) - sheet.plate_origin_user_mm) @ sheet.R_plate_from_user.T
+    trace = sheet.to_plate(pen_user_mm)
     if campaign.drawn_on_paper:
         trace[:, 2] = 0.0
         trace = scanned(trace, campaign.profile, sheet.seed)
@@ -263,15 +266,26 @@ def calibrated_sheets(campaign: Campaign, runs: list[TrueFrameRun], frame, world
     return [sheet_trace(campaign, run.sheet, run.pen_user_mm @ A.T + b) for run in runs]
 
 
+def demonstration_seed(campaign: Campaign, d: int) -> int:
+    """The seed of the campaign's S-seam demonstration d: every experiment on the demonstrations
+    (the report's stage, the true-frame runs, pbdcell's methods) draws the same operator's strokes."""
+    return campaign.seed * 1000 + 500 + d
+
+
+def s_seam_demonstration(campaign: Campaign, seed: int) -> tuple[Tracked, object, Sheet]:
+    """The tracked S-seam demonstration of `seed`, its seam in the plate's frame and where its plate lies."""
+    scenario = tracked_scenario("s_seam", seed, campaign.profile)
+    params = scenario.seams["seam-1"]["params"]
+    R, offset = canonical_transform(params)
+    return scenario, canonical_seam(params), Sheet(R, offset, seed)
+
+
 def _one_demonstration(campaign: Campaign, seed: int, frame, other_frame, published_frame) -> dict:
     """One S-seam demonstration: smoothed, planned each way, executed; all in the plate's frame.
 
     Keys: seams_found, and when exactly one seam was found: demo (smoothed path), reference,
     deviation and moves per variant, runs (pen trace per variant and frame), true_frame_run."""
-    scenario = tracked_scenario("s_seam", seed, campaign.profile)
-    params = scenario.seams["seam-1"]["params"]
-    R, offset = canonical_transform(params)
-    sheet = Sheet(R, offset, seed)
+    scenario, reference, sheet = s_seam_demonstration(campaign, seed)
 
     def to_trace(p_user):
         return sheet_trace(campaign, sheet, p_user)
@@ -282,8 +296,7 @@ def _one_demonstration(campaign: Campaign, seed: int, frame, other_frame, publis
     out = {"seams_found": len(smoothed.paths)}
     if len(smoothed.paths) != 1:
         return out  # a segmentation failure: counted, not measured
-    demo = (smoothed.paths[0] - offset) @ R.T
-    out.update(demo=demo, reference=canonical_seam(params), deviation={}, moves={}, runs={})
+    out.update(demo=sheet.to_plate(smoothed.paths[0]), reference=reference, deviation={}, moves={}, runs={})
     for name, settings in variants.items():
         plan = plan_demonstration(t, tip, frame.origin, frame.rotation, settings)
         programmed = planned_seam_paths(plan)["seam-1"]
@@ -311,17 +324,14 @@ def true_frame_runs(campaign: Campaign) -> tuple[object, list[TrueFrameRun], obj
     campaign (for the smaller ablation campaigns)."""
     settings, reference, runs, world = _variants(campaign)["arcs"], None, [], None
     for d in range(campaign.demonstrations):
-        seed = campaign.seed * 1000 + 500 + d
-        scenario = tracked_scenario("s_seam", seed, campaign.profile)
-        params = scenario.seams["seam-1"]["params"]
-        R, offset = canonical_transform(params)
+        scenario, seam, sheet = s_seam_demonstration(campaign, demonstration_seed(campaign, d))
         world = scenario.world
         plan = plan_demonstration(scenario.t_s, scenario.tip_mocap_mm, world.user_origin_mm,
                                   world.R_mocap_from_user, settings)
-        pen = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed)
+        pen = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, sheet.seed)
         if len(pen):
-            reference = canonical_seam(params)
-            runs.append(TrueFrameRun(pen, Sheet(R, offset, seed)))
+            reference = seam
+            runs.append(TrueFrameRun(pen, sheet))
     return reference, runs, world
 
 
@@ -356,7 +366,7 @@ def _demonstration_stage(campaign: Campaign, fitted: dict[str, list], step: Call
     runs = {name: [] for name in [*variants, "arcs_true_frame", "arcs_recalibrated", "arcs_published_method"]}
     deviations, move_counts = {name: [] for name in variants}, {name: [] for name in variants}
     for d in range(campaign.demonstrations):
-        one = _one_demonstration(campaign, campaign.seed * 1000 + 500 + d, frames[0], frames[d % groups],
+        one = _one_demonstration(campaign, demonstration_seed(campaign, d), frames[0], frames[d % groups],
                                  published[d % groups])
         step(f"demonstration {d + 1}/{campaign.demonstrations}")
         found.append(one["seams_found"])

@@ -21,11 +21,12 @@ from pbdcell.calibration.contact import fit_user_frame_seated
 from pbdcell.calibration.robot_assisted import (
     corrected_tips, fit_residual_map, fit_transform, lifted_frames, tcp_offset_from_rotation)
 from pbdcell.planning import PlannerSettings, plan_demonstration
-from pbdcell.simulation.realcell import cell_world, mocap, scanned
+from pbdcell.simulation.realcell import cell_world, mocap
 from pbdcell.simulation.realcell.measure import robot_held_tips_mm
 
 from . import stages
-from .campaign import Campaign, canonical_seam, canonical_transform, executed_pen_trace, tracked_scenario
+from .campaign import (Campaign, demonstration_seed, executed_pen_trace, s_seam_demonstration, sheet_trace,
+                       tracked_scenario)
 
 METHODS = {  # name -> (fit, seated, drift, strokes)
     "published method": ("paper", False, False, 1),
@@ -126,11 +127,8 @@ def improved_demonstrations(campaign: Campaign, frames: list, fixture_reference_
     runs = {name: [] for name in DEMO_METHODS}
     reference = None
     for d in range(count):
-        seed = campaign.seed * 1000 + 500 + d
-        scenario = tracked_scenario("s_seam", seed, profile)
-        params = scenario.seams["seam-1"]["params"]
-        R_plate, offset = canonical_transform(params)
-        reference = canonical_seam(params)
+        seed = demonstration_seed(campaign, d)
+        scenario, reference, sheet = s_seam_demonstration(campaign, seed)
         t, tip = scenario.t_s, scenario.tip_mocap_mm
         variants = {
             DEMO_METHODS[0]: (frames[d % len(frames)], np.nan_to_num(fixture_reference_mm), np.zeros(3)),
@@ -150,9 +148,7 @@ def improved_demonstrations(campaign: Campaign, frames: list, fixture_reference_
             plan = plan_demonstration(times, shifted, origin, R, settings)
             trace = executed_pen_trace(plan, campaign.trace_step_s, profile, seed, tcp_correction_mm=tcp)
             if len(trace):
-                plate = (trace - offset) @ R_plate.T
-                plate[:, 2] = 0.0
-                runs[name].append(scanned(plate, profile, seed))  # read the same way as the published runs
+                runs[name].append(sheet_trace(campaign, sheet, trace))  # read the same way as the published runs
         if progress:
             progress(f"pbdcell demonstration {d + 1}/{count}")
     return {name: stages.execution_section(reference, traces) for name, traces in runs.items() if traces}

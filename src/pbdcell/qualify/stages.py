@@ -135,4 +135,3 @@ def shared_calibration_section(reference: SeamPath, campaigns: Iterable[tuple[in
                              low=min(c[k] for c in read), high=max(c[k] for c in read))
                for k in SHARED_KEYS}
     return {"runs": runs, "campaigns": read, "figures": figures}
-
