@@ -4,7 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from pbdcell.qualify.campaign import canonical_seam, canonical_transform
+from pbdcell.qualify import validation
+from pbdcell.qualify.campaign import QUICK, canonical_seam, canonical_transform
 from pbdcell.qualify.cli import main as qualify_main
 from pbdcell.seams import s_seam
 
@@ -124,9 +125,15 @@ def test_html_tables_every_stage_figure(simulated):
     assert "success_rate" in html and "sigma_depth" in html
 
 
-def test_the_paper_cell_report_sets_every_real_figure_beside_the_published_one(tmp_path):
+def test_the_paper_cell_report_sets_every_real_figure_beside_the_published_one(tmp_path, capsys):
     from pbdcell_ui.qualify_files import cell_profile, find_reports
-    assert qualify_main(["--simulated", "--quick", "--no-progress", "--out", str(tmp_path / "paper")]) == 0
+    assert qualify_main(["--simulated", "--quick", "--out", str(tmp_path / "paper")]) == 0
+    # the real cell's stage has a bar of its own that ends at its count (it left a finished bar and
+    # minutes of silence before)
+    bars = capsys.readouterr().err.split("the real cell: pbdcell's methods and the error budget by ablation\n")
+    total = validation.real_cell_steps(QUICK)
+    assert len(bars) == 2 and total > QUICK.calibrations + QUICK.improved_demonstrations
+    assert bars[1].rstrip().split("\r")[-1].startswith(f"[{'#' * 30}] {total}/{total} ")
     report = json.loads((tmp_path / "paper" / "report.json").read_text())
     assert report["inputs"]["campaign"]["cell"] == "paper" and "paper" in report["title"]
     # the HTML report carries the validation as tables: each published figure beside the simulated one

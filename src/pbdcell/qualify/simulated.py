@@ -73,6 +73,18 @@ def plots(stages: dict, raw: dict) -> dict:
     return out
 
 
+def _steps(bar: ProgressBar, total: int):
+    """A progress callback by label for `bar`, counting up to `total` (the bar ends its line there)."""
+    done = 0
+    bar(0, total, "")
+
+    def step(label: str) -> None:
+        nonlocal done
+        done += 1
+        bar(done, total, label)
+    return step
+
+
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     campaign = replace(QUICK if args.quick else Campaign(), seed=args.seed, cell=args.cell, cell_seed=args.cell_seed)
@@ -80,9 +92,10 @@ def main(argv: list[str]) -> int:
     started = time.monotonic()
     stages, raw = run_simulated_campaign(campaign, progress)
     if campaign.cell != "ideal":
-        if not args.no_progress:
-            print("the real cell: pbdcell's methods and the error budget by ablation ...", file=sys.stderr)
-        stages["real_cell"] = validation.real_cell_stage(campaign, stages)
+        steps = None if args.no_progress else _steps(ProgressBar(sys.stderr), validation.real_cell_steps(campaign))
+        if steps:
+            print("the real cell: pbdcell's methods and the error budget by ablation", file=sys.stderr)
+        stages["real_cell"] = validation.real_cell_stage(campaign, stages, steps)
     report = assemble_report(stages, simulated=True, inputs={"campaign": campaign.to_dict()})
     report["elapsed_s"] = round(time.monotonic() - started, 1)
     try:

@@ -143,9 +143,6 @@ def shares(ablated: dict) -> dict:
     return out
 
 
-
-
-
 def beat_rows(published_method: dict, pbdcell: dict) -> list[dict]:
     """The published real figures, the published method on the simulated cell, pbdcell's best."""
     rows = []
@@ -159,6 +156,19 @@ def beat_rows(published_method: dict, pbdcell: dict) -> list[dict]:
                      "beaten_3x": None if factor is None else factor >= BEAT_FACTOR})
     return rows
 
+
+
+def _ablation_campaign(campaign: Campaign) -> Campaign | None:
+    small = replace(campaign, calibrations=campaign.ablation_calibrations,
+                    demonstrations=campaign.ablation_demonstrations)
+    return small if small.calibrations >= 2 else None
+
+
+def real_cell_steps(campaign: Campaign, groups=GROUPS) -> int:
+    """How many times `real_cell_stage` calls its progress: pbdcell's calibrations, its demonstrations,
+    the ablated cells."""
+    ablated = 2 * len(groups) if _ablation_campaign(campaign) else 0
+    return campaign.calibrations + campaign.improved_demonstrations + ablated
 
 
 def real_cell_stage(campaign: Campaign, stages: dict, progress: Callable[[str], None] | None = None) -> dict:
@@ -181,9 +191,8 @@ def real_cell_stage(campaign: Campaign, stages: dict, progress: Callable[[str], 
     if demo_methods:
         last = demo_methods[list(demo_methods)[-1]]
         best.update(form_median=last["median"], form_iqr=last["iqr"], form_max=last["max"])
-    small = replace(campaign, calibrations=campaign.ablation_calibrations,
-                    demonstrations=campaign.ablation_demonstrations)
-    ablated = ablation(small, progress=progress) if small.calibrations >= 2 else None
+    small = _ablation_campaign(campaign)
+    ablated = ablation(small, progress=progress) if small else None
     return {
         "profile": campaign.profile.to_dict(),
         "form_reading": f"{FORM_READING}: scanned pen traces in the cell's frame; each campaign calibrates once by "

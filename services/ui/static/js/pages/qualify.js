@@ -17,9 +17,14 @@ export async function shown(ctx) {
     + `<span class="muted">${esc(u.dir || ".")}</span></h3><p class="error">cannot be read: ${esc(u.error)}</p></section>`)
     .join("");
   if (!answer.reports.length) {
-    box.innerHTML = `<p>No qualification results ${answer.qualify_dir ? `in <code>${esc(answer.qualify_dir)}</code>`
-      : "(the UI has no qualify_dir)"}. Run <code>pbdcell qualify calibration --out DIR</code> and start the UI with `
-      + "<code>--qualify-dir DIR</code>.</p>" + unreadable + missing;
+    // the UI already watches qualify_dir: a report written into it (or a folder of it) shows here
+    const dir = answer.qualify_dir;
+    box.innerHTML = (dir
+      ? `<p>No qualification results in <code>${esc(dir)}</code> yet. Run <code>pbdcell qualify --simulated --out `
+        + `${esc(dir)}/sim</code> (or <code>pbdcell qualify calibration --out ${esc(dir)}/calibration</code>): `
+        + "its report shows here.</p>"
+      : "<p>No qualification results: the UI has no qualify_dir. Start it with <code>--qualify-dir DIR</code> "
+        + "and write reports there with <code>pbdcell qualify ... --out DIR</code>.</p>") + unreadable;
     return;
   }
   box.innerHTML = answer.reports.map((r) => {
