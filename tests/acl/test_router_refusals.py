@@ -56,6 +56,26 @@ def test_an_access_denial_is_logged_with_user_message_and_key(secured_router):
     assert (report["user"], report["message"], report["flow"]) == ("tracker", "put", "ingress")
 
 
+def test_what_the_rules_allow_logs_no_denial_and_a_denied_subscription_is_named(secured_router):
+    """Zenoh logs every kind of message it would deny on a key when it caches the key's permissions;
+    a service declaring its own token and the UI probing it (its healthcheck) must not read as
+    denials (they did, every healthcheck), while a subscription wider than the rules does."""
+    if secured_router.zenohd:
+        pytest.skip("zenohd's raw log has those lines; telling them apart is pbdcell router's")
+    token, wide = f"pbd/{CELL}/health/tracker", f"pbd/{CELL}/**"
+    with secured_router.open("tracker") as tracker, secured_router.open("ui") as ui:
+        alive = tracker.liveliness().declare_token(token)
+        assert wait_until(lambda: any(r.ok is not None for r in ui.liveliness().get(token, timeout=2.0)))
+        subscriber = tracker.declare_subscriber(wide, lambda sample: None)
+        assert wait_until(lambda: any(r["key"] == wide for r in router_reports(secured_router, "access denied")))
+        subscriber.undeclare()
+        alive.undeclare()
+    denied = router_reports(secured_router, "access denied")
+    assert [r for r in denied if r["key"] == token] == []
+    (report,) = [r for r in denied if r["key"] == wide]
+    assert (report["user"], report["message"], report["flow"]) == ("tracker", "declare_subscriber", "ingress")
+
+
 def test_a_flood_of_denials_is_rate_limited(secured_router):
     if secured_router.zenohd:
         pytest.skip("zenohd logs every denial; the rate limit is pbdcell router's")

@@ -28,7 +28,8 @@ import zenoh
 
 from pbdcell.bus import signals
 from pbdcell.bus.logs import StructLog, setup_logging
-from pbdcell.bus.router_log import ZENOH_LOG_FILTER, Peers, RouterEvent, Throttle, parse_line, throttle_key
+from pbdcell.bus.router_log import (ZENOH_LOG_FILTER, AclDecisions, Peers, RouterEvent, Throttle, parse_line,
+                                    throttle_key)
 
 
 def router_config(listen: list[str], config_file: str | None = None) -> zenoh.Config:
@@ -53,12 +54,13 @@ def report(log: StructLog, event: RouterEvent, held_back: int) -> None:
 
 def relay_zenoh_log(read_fd: int, log: StructLog, throttle: Throttle, lock: threading.Lock) -> None:
     """Read Zenoh's log lines from the pipe until it closes; report what concerns security."""
-    peers = Peers()
+    peers, decisions = Peers(), AclDecisions()
     with os.fdopen(read_fd, "r", errors="replace") as lines:
         for line in lines:
             try:
                 event = parse_line(line)
                 event = event and peers.see(event)
+                event = event and decisions.see(event)
                 if event is None:
                     continue
                 with lock:

@@ -6,10 +6,16 @@ Zenoh 1.10 reports them only in its tracing log, at levels a router does not sho
 - `zenoh_link_tcp::unicast` (DEBUG): "Accepted TCP connection on <local>: <peer>", logged by the
   same accept thread just before, which is how a refusal gets its peer;
 - `zenoh::net::routing::interceptor::access_control` (TRACE): "<zid> on Interface(lo)+Username(capture)
-  +... is unauthorized to Put (ingress) on <key>", one line per denied message (allowed ones
-  are not logged at this target).
-`ZENOH_LOG_FILTER` enables exactly these (plus warnings); `parse_line` turns a line into an event
-and `Throttle` keeps a brute force or a misconfigured client from flooding the log.
+  +... is unauthorized to Put (ingress) on <key>" (or "is authorized to"), a decision on a message.
+  But the same lines also come, for every kind of message, when the router first caches a key's
+  permissions for a session ("ACL (ingress): caching permissions for `<key>` ...", then one decision
+  per kind, in that thread), whether or not such a message is ever sent: a service that declares
+  its own health token gets "unauthorized to Query" on it. Those are not denials (`AclDecisions`
+  drops them). A message later filtered by the cache is "Using cached result: <zid> is
+  unauthorized to ...", without the subject (`AclDecisions` names its user from the zid).
+`ZENOH_LOG_FILTER` enables exactly these (plus warnings); `parse_line` turns a line into an event,
+`Peers` and `AclDecisions` complete or drop events from the lines before them, and `Throttle` keeps
+a brute force or a misconfigured client from flooding the log.
 """
 from __future__ import annotations
 
@@ -28,15 +34,24 @@ _HEAD = re.compile(r"^\S+\s+(?P<level>TRACE|DEBUG|INFO|WARN|ERROR)\s+(?:(?P<thre
                    r"\s+(?P<rest>.*)$")
 _ACCEPTED = re.compile(r"Accepted TCP connection on (?P<local>\S+): (?P<peer>\S+)")
 _REFUSED = re.compile(r"UsrPwd extension - Recv OpenSyn\. (?P<reason>Invalid (?:password|user))")
-_DENIED = re.compile(r"(?P<zid>[0-9a-f]+) on (?P<subject>\S+) is unauthorized to (?P<message>\w+) "
-                     r"\((?P<flow>ingress|egress)\) on (?P<key>\S+)")
+_DECISION = re.compile(r"(?P<zid>[0-9a-f]+) on (?P<subject>\S+) is (?P<verdict>authorized|unauthorized) to "
+                       r"(?P<message>[\w/ ]+?) \((?P<flow>ingress|egress)\) on (?P<key>\S+)")
+_CACHED_DENIAL = re.compile(r"Using cached result: (?P<zid>[0-9a-f]+) is unauthorized to (?P<message>[\w/ ]+?) "
+                            r"\((?P<flow>ingress|egress)\) on (?P<key>\S+)")
+_CACHING = re.compile(r"ACL \((?P<flow>ingress|egress)\): caching permissions for `(?P<key>[^`]*)`")
+# Zenoh's words for a message, as the ACL configuration names it (docker/router/cell-router.json5)
+_MESSAGES = {"Query": "query", "Reply": "reply", "Put": "put", "Delete": "delete",
+             "Declare/Undeclare Subscriber": "declare_subscriber", "Declare/Undeclare Queryable": "declare_queryable",
+             "Declare/Undeclare Liveliness Token": "liveliness_token", "Liveliness Query": "liveliness_query",
+             "Declare Liveliness Subscriber": "declare_liveliness_subscriber"}
 _USERNAME = re.compile(r"Username\((?P<user>[^)]*)\)")
 _INTERFACE = re.compile(r"Interface\((?P<interface>[^)]*)\)")
 
 
 @dataclass(frozen=True)
 class RouterEvent:
-    kind: str             # accepted | login_refused | access_denied | zenoh_warning
+    kind: str             # accepted | login_refused | access_denied | zenoh_warning; before AclDecisions also
+    #                       acl_caching (a key's permissions being cached) and acl_allowed
     thread: str           # the Rust thread that logged it (accept threads pair a refusal with its peer)
     fields: dict = field(default_factory=dict)
 
@@ -53,16 +68,66 @@ def parse_line(line: str) -> RouterEvent | None:
     if m := _REFUSED.search(rest):
         reason = "unknown user" if m["reason"] == "Invalid user" else "wrong password"
         return RouterEvent("login_refused", thread, {"reason": reason})
-    if m := _DENIED.search(rest):
+    if m := _DECISION.search(rest):
         user = _USERNAME.search(m["subject"])
         interface = _INTERFACE.search(m["subject"])
-        return RouterEvent("access_denied", thread, {
+        return RouterEvent("access_denied" if m["verdict"] == "unauthorized" else "acl_allowed", thread, {
             "user": user["user"] if user else None, "interface": interface["interface"] if interface else None,
-            "zid": m["zid"], "message": m["message"].lower(), "flow": m["flow"], "key": m["key"]})
+            "zid": m["zid"], "message": _message_name(m["message"]), "flow": m["flow"], "key": m["key"]})
+    if m := _CACHED_DENIAL.search(rest):
+        return RouterEvent("access_denied", thread, {
+            "user": None, "interface": None, "zid": m["zid"], "message": _message_name(m["message"]),
+            "flow": m["flow"], "key": m["key"], "cached": True})
+    if m := _CACHING.search(rest):
+        return RouterEvent("acl_caching", thread, {"flow": m["flow"], "key": m["key"]})
     if level in ("WARN", "ERROR"):
         target, _, text = rest.partition(": ")
         return RouterEvent("zenoh_warning", thread, {"level": level.lower(), "target": target, "text": text[:500]})
     return None
+
+
+def _message_name(words: str) -> str:
+    return _MESSAGES.get(words, words.lower().replace("/", "_").replace(" ", "_"))
+
+
+class AclDecisions:
+    """Tells the denials of messages from the decisions Zenoh logs while it caches a key's permissions.
+
+    A caching block is the decisions on one thread for the key and flow of its "caching permissions"
+    line and for one session (the zid of its first decision), until that thread says anything else.
+    A denial read from the cache names only the session's zid: its user is the one the zid's last
+    decision named (of the last `remember` sessions)."""
+
+    def __init__(self, remember: int = 4096) -> None:
+        self._caching: dict[str, list] = {}  # thread -> [flow, key, zid or None] being cached
+        self._users: dict[str, tuple[str | None, str | None]] = {}  # zid -> (user, interface)
+        self._remember = remember
+
+    def see(self, event: RouterEvent) -> RouterEvent | None:
+        """None for what is not a denial of a message, else the event (a cached denial with its user)."""
+        f = event.fields
+        if event.kind == "acl_caching":
+            self._caching[event.thread] = [f["flow"], f["key"], None]
+            return None
+        if event.kind not in ("access_denied", "acl_allowed"):
+            self._caching.pop(event.thread, None)
+            return event
+        if f.get("user") is not None:
+            self._users.pop(f["zid"], None)  # most recent last: the oldest are forgotten first
+            self._users[f["zid"]] = (f["user"], f["interface"])
+            if len(self._users) > self._remember:
+                del self._users[next(iter(self._users))]
+        if f.get("cached"):
+            self._caching.pop(event.thread, None)
+            user, interface = self._users.get(f["zid"], (None, None))
+            fields = {k: v for k, v in f.items() if k != "cached"}
+            return RouterEvent(event.kind, event.thread, {**fields, "user": user, "interface": interface})
+        block = self._caching.get(event.thread)
+        if block and block[:2] == [f["flow"], f["key"]] and block[2] in (None, f["zid"]):
+            block[2] = f["zid"]
+            return None  # the permissions of a key being cached, not a message
+        self._caching.pop(event.thread, None)
+        return event if event.kind == "access_denied" else None
 
 
 class Peers:
