@@ -11,8 +11,12 @@ the report; its test checks that against runs planned with the calibration). The
   `arcs_published_method`, up to 5 calibrations);
 - registered: each trace by its own best rigid motion in the plane (`arcs_registered`);
 - registered jointly: one rigid motion for all the traces of one campaign (one sheet per campaign).
-Cells: all sources; without the scan; without the robot; and the true frame instead of the
-calibrations. Prints median / IQR / max beside the published 0.4 / 0.6 / 2.6 mm; asserts nothing.
+Cells: all sources; without the scan; without the robot; without the bar's drift (calibrations fitted
+on that cell too: a drift the demonstrations share with their calibration cancels, so this bounds what a
+slow drift could take off); and the true frame instead of the calibrations. Then the plate's placement
+(the paper does not give it): the all-sources campaigns with the plate moved along the line from the
+user frame's origin to its centre, so a calibration's rotation acts on a shorter or longer lever.
+Prints median / IQR / max beside the published 0.4 / 0.6 / 2.6 mm; asserts nothing.
 Run: .venv/bin/python bench/realcell_form_error.py [demonstrations (12)] [calibrations (10)]
 """
 import sys
@@ -22,7 +26,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from pbdcell.qualify.campaign import (REPRODUCIBILITY_GROUPS, Campaign, _calibration_stage, calibrated_sheets,
-                                      tracked_scenario, true_frame_runs)
+                                      frame_error, sheet_trace, tracked_scenario, true_frame_runs)
 from pbdcell.qualify.registration import register_in_plane
 from pbdcell.qualify.validation import FORM_FIGURES, campaigns_within
 
@@ -40,6 +44,19 @@ def _joint(reference, traces):
     return np.split(register_in_plane(reference, [np.concatenate(traces)])[0], lengths)
 
 
+def _placed_sheets(campaign, runs, frame, world, scale: float) -> list[np.ndarray]:
+    """`calibrated_sheets` with the plate `scale` times as far from the user frame's origin (in the
+    plane): the frame's error moves the moved points, the sheet is read where the plate now lies. The
+    robot's own errors stay those of the plate's real place (they barely change over its size)."""
+    A, b = frame_error(frame, world)
+    sheets = []
+    for run in runs:
+        centre = run.pen_user_mm.mean(axis=0)
+        shift = (scale - 1.0) * np.array([centre[0], centre[1], 0.0])
+        sheets.append(sheet_trace(campaign, run.sheet, (run.pen_user_mm + shift) @ A.T + b - shift))
+    return sheets
+
+
 def _row(cell, reading, values):
     ratios = " / ".join(f"{v / p:.2f}" for v, p in zip(values, PUBLISHED))
     print(f"| {cell} | {reading} | {' / '.join(f'{v:.3f}' for v in values)} | {ratios} |", flush=True)
@@ -50,11 +67,14 @@ def main(demonstrations: int = 12, calibrations: int = 10) -> None:
     world = tracked_scenario("calibration", base.seed * 1000, base.profile).world
     truth = [SimpleNamespace(origin=world.user_origin_mm, rotation=world.R_mocap_from_user)]
     _, fitted = _calibration_stage(base, lambda _: None)
+    _, fitted_no_drift = _calibration_stage(replace(base, ablate=("without", "mocap.drift")), lambda _: None)
     groups = max(1, min(REPRODUCIBILITY_GROUPS, calibrations, demonstrations // 2))
     print(f"{demonstrations} demonstrations x {calibrations} calibrations; published {PUBLISHED} mm")
     print("| cell | reading | median / IQR / max (mm) | ratios to published |\n|---|---|---|---|")
     cells = (("all sources", (), fitted["paper"]), ("without the scan", ("without", "scan"), fitted["paper"]),
-             ("without the robot", ("without", "robot"), fitted["paper"]), ("all sources, true frame", (), truth))
+             ("without the robot", ("without", "robot"), fitted["paper"]),
+             ("without the bar's drift", ("without", "mocap.drift"), fitted_no_drift["paper"]),
+             ("all sources, true frame", (), truth))
     for cell, ablate, frames in cells:
         campaign = replace(base, ablate=ablate)
         per, pooled, registered, joint = [], [], [], []
@@ -77,6 +97,12 @@ def main(demonstrations: int = 12, calibrations: int = 10) -> None:
             _row(cell, f"pooled over {groups} calibrations", _figures(reference, pooled))
         _row(cell, "registered, each trace", _figures(reference, registered))
         _row(cell, "registered jointly per campaign: median", np.median(joint, axis=0))
+    reference, runs, world = true_frame_runs(base)
+    distance = np.median([np.hypot(*run.pen_user_mm.mean(axis=0)[:2]) for run in runs])
+    for scale in (0.0, 0.5, 1.5):
+        per = [_figures(reference, _placed_sheets(base, runs, frame, world, scale)) for frame in fitted["paper"]]
+        _row(f"all sources, the plate {scale:g} x as far ({scale * distance:.0f} mm from the origin)",
+             f"one calibration per campaign: median of {len(per)}", np.median(per, axis=0))
 
 
 if __name__ == "__main__":
