@@ -23,6 +23,24 @@ from tests.docker.operator import TruthPhases
 TIP_KEY = TOPICS["tip_pose"].key_for(CELL)
 
 
+def router_denials(stack, since: str | None = None) -> list[dict]:
+    """The router container's access-denial reports (JSON lines of `pbdcell router`), since an RFC 3339 time."""
+    logs = stack.compose("logs", "--no-color", "--no-log-prefix", *(["--since", since] if since else []), "router")
+    denials = []
+    for line in logs.stdout.splitlines():
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(entry, dict) and entry.get("msg") == "access denied":
+            denials.append(entry)
+    return denials
+
+
+def utc_now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(time.time() - 1))
+
+
 def wait_until(predicate, timeout_s: float, what: str) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -123,6 +141,15 @@ def test_tip_poses_flow_from_the_simulated_motive_through_the_secured_router(sta
     with stack.open("plant") as plant:
         tips = TipCounter(plant)
         tips.wait_for_more(100, 30, "100 tip poses at a plant-side client")
+
+
+def test_the_running_cell_breaks_no_rule_of_its_router(stack):
+    """Before any test breaks a rule: every subscription, query and token of the running services is
+    within the router's rules (the planner's subscription to capture's status was not: its refusal to
+    record Motive's playback never saw the status)."""
+    with stack.open("plant") as plant:
+        TipCounter(plant).wait_for_more(20, 30, "tips, so every core service has declared what it uses")
+    assert router_denials(stack) == []
 
 
 @pytest.mark.parametrize("user, password", [(None, None), ("plant", "wrong"), ("intruder", "secret")],
@@ -332,6 +359,7 @@ def test_full_cycle_unattended_and_the_ui_reports_the_trace(stack, ui_session, r
     from pbdcell.autopilot import Autopilot
     from pbdcell.bus.client import client_service
 
+    since = utc_now()
     stack.up("sim-robot", "robot-gateway", "ui")
     stack.compose("stop", "sim", timeout_s=60)  # the virtual operator starts over with a calibration
     stack.compose("restart", "capture", timeout_s=60)
@@ -361,6 +389,8 @@ def test_full_cycle_unattended_and_the_ui_reports_the_trace(stack, ui_session, r
     assert errors["run_id"] == run["run_id"] and errors["trace_points"] == run["pen_trace_points"]
     assert errors["against_true_seam"] == pytest.approx(run["form_error"], abs=1e-9), errors
     assert errors["against_plan"]["max_mm"] < 0.01, errors
+    # the robot side, the UI and its healthchecks, and the whole cycle break no rule of the router
+    assert router_denials(stack, since) == []
     records.update(run=run, form_error=errors)
 
 
