@@ -167,23 +167,27 @@ def watch_tips(env: dict[str, str], stop: threading.Event) -> None:
 def main(argv: list[str]) -> int:
     from pbdcell.bus.config import CellId, argument_type, port_argument, rate_argument
 
-    parser = argparse.ArgumentParser(prog="pbdcell up", description=__doc__)
-    parser.add_argument("--router-port", type=port_argument, default=7447)
+    parser = argparse.ArgumentParser(prog="pbdcell up", description=__doc__,
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--router-port", type=port_argument, default=7447, help="the Zenoh router's TCP port on loopback")
     parser.add_argument("--natnet-port", type=argument_type(Annotated[int, Field(ge=1, le=65534)], "port"),
                         default=1510, help="NatNet command port (data port is +1)")
-    parser.add_argument("--natnet-version", default="3.0")
+    parser.add_argument("--natnet-version", default="3.0", help="the NatNet version the simulated Motive speaks "
+                        "(docs/natnet-codec.md)")
     parser.add_argument("--robot-ftp-port", type=port_argument, default=2121, help="simulated controller's FTP port")
     parser.add_argument("--robot-tcp-port", type=port_argument, default=5151, help="simulated controller's socket port")
-    parser.add_argument("--ui-port", type=port_argument, default=8080)
+    parser.add_argument("--ui-port", type=port_argument, default=8080, help="the web UI's port on loopback")
     parser.add_argument("--qualify-dir", default="var/qualify", help="where the UI finds qualification reports")
-    parser.add_argument("--scenario", default="demo")
-    parser.add_argument("--rate-hz", type=rate_argument, default=120.0)
+    parser.add_argument("--scenario", default="demo", help="what the virtual operator does: demo (calibration, "
+                        "seams, again and again) or one scenario of docs/simulation.md")
+    parser.add_argument("--rate-hz", type=rate_argument, default=120.0, help="the simulated Motive's frame rate")
     parser.add_argument("--cell-profile", choices=("ideal", "paper"), default="ideal",
                         help="error profile of the simulated cell: the simulated Motive's scenarios (pbdcell sim "
                              "--cell-profile) and the simulated robot's pen trace (pbdcell sim-robot --cell-profile); "
                              "docs/simulation.md")
-    parser.add_argument("--cell", type=argument_type(CellId, "cell"), default=os.environ.get("PBD_CELL_ID", "cell1"))
-    parser.add_argument("--log-dir", default="var/logs")
+    parser.add_argument("--cell", type=argument_type(CellId, "cell"), default=os.environ.get("PBD_CELL_ID", "cell1"),
+                        help="the cell id in every bus key (PBD_CELL_ID)")
+    parser.add_argument("--log-dir", default="var/logs", help="one log file per service")
     parser.add_argument("--state-dir", default="var/state", help="where the services keep their databases")
     parser.add_argument("--quiet", action="store_true", help="do not print tip poses")
     args = parser.parse_args(argv)
