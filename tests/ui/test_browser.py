@@ -155,6 +155,7 @@ def test_calibrate_with_the_guided_edges(page, cell):
     tab(page, "calibrate")
     page.wait_for_selector("#cal-result-table")
     assert "predicted error 1 m away" in page.text_content("#cal-result")
+    assert "noise only" in page.text_content("#cal-prediction-note")  # not the whole error of a real cell
     page.wait_for_selector("#cal-history tr.current")
     page.wait_for_selector("#view-top polyline[stroke='var(--edge)']")  # the two traced edges
     page.wait_for_selector("#view-side polyline[data-cuboid]", state="attached")   # the block, drawn in the user frame

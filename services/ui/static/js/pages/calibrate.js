@@ -104,7 +104,8 @@ export function showResult(id, frame, stored = {}) {
     ["method", frame.method],
     ["origin (mocap mm)", (frame.origin || []).map((v) => fmt(v, 2)).join(", ")],
     ["edge angle", `${fmt(frame.edge_angle_deg, 3)}° ± ${fmt(u.edge_angle_sigma_deg, 3)}°`],
-    ["predicted error 1 m away", `X ${fmt(t1m.x, 2)} mm, Y ${fmt(t1m.y, 2)} mm (RMS, across the axis)`],
+    ["predicted error 1 m away", `X ${fmt(t1m.x, 2)} mm, Y ${fmt(t1m.y, 2)} mm (RMS, across the axis; `
+      + "from the tip's noise only)"],
     ["origin σ (user mm)", (u.origin_sigma_user_mm || []).map((v) => fmt(v, 3)).join(", ")],
     ["axis angle σ", Object.entries(u.axis_angle_sigma_deg || {}).map(([k, v]) => `${k} ${fmt(v, 4)}°`).join(", ")],
     ["edge model", d.edge_model || "—"],
@@ -119,7 +120,12 @@ export function showResult(id, frame, stored = {}) {
   document.getElementById("cal-result").innerHTML = `<table class="kv" id="cal-result-table">${kvRows(rows)}</table>`
     + `<table class="grid"><tr><th>edge</th><th>points kept</th><th>length mm</th><th>straightness RMS mm</th>`
     + `<th>noise σ mm</th><th>corner gap mm</th></tr>${lines}</table>`
-    + (warnings ? `<p>Warnings:</p><ul>${warnings}</ul>` : `<p class="muted">No warnings.</p>`);
+    + (warnings ? `<p>Warnings:</p><ul>${warnings}</ul>` : `<p class="muted">No warnings.</p>`)
+    // the prediction is the noise's (the Cramer-Rao bound); a real cell's contact and drift are not in it
+    + "<p class=\"muted\" id=\"cal-prediction-note\">The prediction counts the tip's noise only. On a real cell the "
+    + "ball leaving the faces and the bar's drift add more (the published cell's frames were up to 2.3 mm off at "
+    + "1 m, where its tip noise predicts under 0.1 mm): trace an edge again under Verify to measure this "
+    + "frame.</p>";
   document.getElementById("cal-result").classList.remove("muted");
 }
 
