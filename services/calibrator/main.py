@@ -1,6 +1,7 @@
 """calibrator: guided X-line / Y-line acquisition from the tip stream, fit, store, publish.
 
-Commands (pbd/<cell>/calibrator/cmd/...): start_edge {edge: x|y, purpose: calibrate|verify},
+Commands (pbd/<cell>/calibrator/cmd/...): start_edge {edge: x|y, purpose: calibrate|verify,
+add_stroke: bool (trace the edge once more into the same buffer: the strokes are pooled)},
 stop_edge, compute {method?}, calibrate_traces {x_line, y_line} (traces given directly),
 verify {edge}, history, get {id}, make_current {id}, status. Every calibration is stored
 (SQLite) before it is acknowledged; the frame in force is published latched on
@@ -21,6 +22,8 @@ from pbdcell.bus.config import ConfigError, ServiceSettings, Text, add_setting_f
 from pbdcell.bus.contract import ACQUISITION, TOPICS, USER_FRAME
 from pbdcell.bus.service import running
 from pbdcell.calibration import fit_user_frame
+from pbdcell.calibration.contact import fit_user_frame_seated
+from pbdcell.calibration.edges import pooled_strokes
 from pbdcell.calibration.verify import verify_edge
 from pbdcell.errors import PbdError
 from pbdcell.storage.calibrations import Calibration, CalibrationStore
@@ -35,56 +38,72 @@ class CalibratorSettings(ServiceSettings):
         3.0, description="the pointer's tip ball radius, mm")
     cuboid_height_mm: Annotated[float, Field(gt=0, le=2000, allow_inf_nan=False)] = Field(
         80.0, description="height of the calibration block, mm (the simulated cell's is 80)")
-    method: Literal["optimal", "paper"] = Field("optimal", description="fitting method (calibration.fit.METHODS)")
+    method: Literal["optimal", "paper", "seated"] = Field(
+        "optimal", description="fitting method: optimal or paper (calibration.fit.METHODS), or seated: the optimal "
+                               "fit on the points where the ball sat in the corner (calibration.contact)")
     max_points: Annotated[int, Field(ge=10, le=10_000_000)] = Field(
         120_000, description="tip samples kept per buffer (1000 s at 120 Hz)")
 
 
 class Acquisitions:
-    """Tip samples collected into one buffer at a time, while the operator traces an edge."""
+    """Tip samples collected into one buffer at a time, while the operator traces an edge; a buffer
+    holds one stroke, or several when the edge is traced again with add_stroke."""
 
     def __init__(self, max_points: int) -> None:
         self.max_points = max_points
-        self.buffers: dict[str, list[list[float]]] = {name: [] for name in BUFFERS}
+        self.buffers: dict[str, list[list[list[float]]]] = {name: [] for name in BUFFERS}  # strokes of samples
         self.active: str | None = None
         self.last_tip: list[float] | None = None
         self._lock = threading.Lock()
 
-    def start(self, edge: str, purpose: str) -> str:
+    def start(self, edge: str, purpose: str, add_stroke: bool = False) -> str:
         if edge not in ("x", "y") or purpose not in ("calibrate", "verify"):
             raise PbdError("start_edge needs edge x or y and purpose calibrate or verify")
         name = edge if purpose == "calibrate" else f"verify_{edge}"
         with self._lock:
-            self.buffers[name] = []
+            strokes = self.buffers[name] if add_stroke and purpose == "calibrate" else []
+            strokes.append([])
+            self.buffers[name] = strokes
             self.active = name
         return name
+
+    def _points(self, name: str) -> int:
+        return sum(len(stroke) for stroke in self.buffers[name])
 
     def stop(self) -> dict:
         with self._lock:
             name, self.active = self.active, None
-            return {"buffer": name, "points": len(self.buffers[name]) if name else 0}
+            return {"buffer": name, "points": self._points(name) if name else 0,
+                    "strokes": len(self.buffers[name]) if name else 0}
 
     def add(self, tip: dict) -> None:
         t = tip["mocap_timestamp_s"]
         sample = [tip["receive_time_ns"] / 1e9 if t is None else t, *tip["tip_mm"]]
         with self._lock:
             self.last_tip = tip["tip_mm"]
-            if self.active and len(self.buffers[self.active]) < self.max_points:
-                self.buffers[self.active].append(sample)
+            if self.active and self._points(self.active) < self.max_points:
+                self.buffers[self.active][-1].append(sample)
+
+    def strokes(self, name: str) -> list[np.ndarray]:
+        """The buffer's strokes that hold samples, each (N, 4): t, x, y, z."""
+        with self._lock:
+            return [np.array(stroke, dtype=float).reshape(-1, 4) for stroke in self.buffers[name] if stroke]
 
     def trace(self, name: str) -> np.ndarray:
-        with self._lock:
-            return np.array(self.buffers[name], dtype=float).reshape(-1, 4)
+        strokes = self.strokes(name)
+        return np.vstack(strokes) if strokes else np.zeros((0, 4))
 
     def feedback(self) -> dict:
         with self._lock:
             active = self.active
-            points = np.array(self.buffers[active], dtype=float)[:, 1:] if active and self.buffers[active] else None
+            samples = [s for stroke in self.buffers[active] for s in stroke] if active else []
+            points = np.array(samples, dtype=float)[:, 1:] if samples else None
             span = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) if points is not None else 0.0
             return ACQUISITION.build(
                 edge=active[-1] if active else None,
                 purpose=None if active is None else ("verify" if active.startswith("verify") else "calibrate"),
-                active=active is not None, points={k: len(v) for k, v in self.buffers.items()},
+                active=active is not None, points={k: self._points(k) for k in self.buffers},
+                strokes={k: sum(1 for stroke in v if stroke) for k, v in self.buffers.items()},
                 span_mm=span, last_tip_mm=self.last_tip)
 
 
@@ -99,32 +118,48 @@ class Calibrator:
         self.settings, self.store, self.publish_frame = settings, store, publish_frame
         self.acquisitions = Acquisitions(settings.max_points)
 
-    def fit(self, x_line: np.ndarray, y_line: np.ndarray, method: str):
-        return fit_user_frame(x_line[:, 1:], y_line[:, 1:], tip_radius=self.settings.tip_radius_mm,
-                              cuboid_height=self.settings.cuboid_height_mm, method=method)
+    def fit(self, x_strokes: list[np.ndarray], y_strokes: list[np.ndarray], method: str):
+        """One stroke per edge as it came (the fit trims its rests); several pooled, each trimmed first."""
+        options = dict(tip_radius=self.settings.tip_radius_mm, cuboid_height=self.settings.cuboid_height_mm)
+        if method == "seated":
+            fit = fit_user_frame_seated
+        elif method in ("optimal", "paper"):
+            fit, options["method"] = fit_user_frame, method
+        else:
+            raise PbdError(f"method must be optimal, paper or seated, not {method!r}")
+        if len(x_strokes) == 1 and len(y_strokes) == 1:
+            return fit(x_strokes[0][:, 1:], y_strokes[0][:, 1:], **options)
+        x = pooled_strokes([s[:, 1:] for s in x_strokes], "X line")
+        y = pooled_strokes([s[:, 1:] for s in y_strokes], "Y line")
+        return fit(x, y, trim_rest=False, **options)
 
-    def calibrate(self, x_line: np.ndarray, y_line: np.ndarray, operator: str | None, method: str | None) -> dict:
-        result = self.fit(x_line, y_line, method or self.settings.method)
+    def calibrate(self, x_strokes: list[np.ndarray], y_strokes: list[np.ndarray], operator: str | None,
+                  method: str | None) -> dict:
+        result = self.fit(x_strokes or [np.zeros((0, 4))], y_strokes or [np.zeros((0, 4))],
+                          method or self.settings.method)
+        x_line, y_line = (np.vstack(s) if s else np.zeros((0, 4)) for s in (x_strokes, y_strokes))
         calibration = self.store.add(result.to_json(), x_line, y_line, operator)
         self.publish_frame(frame_message(calibration, time.time_ns()))
         return {"id": calibration.id, "frame": calibration.frame}
 
     # command handlers: (args, operator) -> result
     def start_edge(self, args: dict, operator: str | None) -> dict:
-        return {"buffer": self.acquisitions.start(args.get("edge", ""), args.get("purpose", "calibrate"))}
+        return {"buffer": self.acquisitions.start(args.get("edge", ""), args.get("purpose", "calibrate"),
+                                                  add_stroke=bool(args.get("add_stroke", False)))}
 
     def stop_edge(self, args: dict, operator: str | None) -> dict:
         return self.acquisitions.stop()
 
     def compute(self, args: dict, operator: str | None) -> dict:
-        return self.calibrate(self.acquisitions.trace("x"), self.acquisitions.trace("y"), operator, args.get("method"))
+        return self.calibrate(self.acquisitions.strokes("x"), self.acquisitions.strokes("y"), operator,
+                              args.get("method"))
 
     def calibrate_traces(self, args: dict, operator: str | None) -> dict:
         try:
             x_line, y_line = (np.array(args[k], dtype=float).reshape(-1, 4) for k in ("x_line", "y_line"))
         except (KeyError, ValueError, TypeError):
             raise PbdError("calibrate_traces needs x_line and y_line as lists of [t, x, y, z]") from None
-        return self.calibrate(x_line, y_line, operator, args.get("method"))
+        return self.calibrate([x_line], [y_line], operator, args.get("method"))
 
     def verify(self, args: dict, operator: str | None) -> dict:
         """The deviation of a re-traced edge (the verify buffer, or `trace` [[t, x, y, z]...]) from the current frame."""

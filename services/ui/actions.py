@@ -29,6 +29,7 @@ class StartDemoArgs(Args):
 class EdgeArgs(Args):
     edge: Literal["x", "y"]
     purpose: Literal["calibrate", "verify"] = "calibrate"
+    add_stroke: bool = False  # trace the edge once more into the same buffer
 
 
 class VerifyArgs(Args):
@@ -36,7 +37,7 @@ class VerifyArgs(Args):
 
 
 class ComputeArgs(Args):
-    method: Literal["optimal", "paper"] | None = None
+    method: Literal["optimal", "paper", "seated"] | None = None
 
 
 class IdArgs(Args):

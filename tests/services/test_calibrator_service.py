@@ -90,3 +90,48 @@ def test_verify_reports_how_far_a_retraced_edge_is_from_the_current_frame(proces
     other = request(bus_session, "test", "calibrator", "verify", {"edge": "x", "trace": x_again})["result"]
     assert same["within_tolerance"] and same["line_deviation_max_mm"] < 0.1
     assert not other["within_tolerance"]
+
+
+def test_an_edge_traced_again_with_add_stroke_is_pooled_into_one_fit(tmp_path):
+    """The Calibrate page's "Add a stroke": the buffer keeps the first stroke, the fit pools them."""
+    from pbdcell.calibration.montecarlo import SyntheticTest, synthetic_trial
+    from pbdcell.errors import PbdError
+    from pbdcell.storage.calibrations import CalibrationStore
+    from pbdcell_calibrator.main import Calibrator, CalibratorSettings
+
+    config = SyntheticTest(noise_mm=0.05, tip_radius_mm=3.0, cuboid_height_mm=50.0, rest_points=100)
+    trials = [synthetic_trial(config, np.random.default_rng(seed)) for seed in (5, 6)]
+    base = trials[0]
+    published = []
+    settings = CalibratorSettings(db_path=str(tmp_path / "c.sqlite"), tip_radius_mm=3.0, cuboid_height_mm=50.0)
+    calibrator = Calibrator(settings, CalibrationStore(settings.db_path), published.append)
+
+    def trace(edge: str, trial, add_stroke: bool) -> None:
+        line = trial.x_line if edge == "x" else trial.y_line
+        line = base.origin_mocap_mm + (line - trial.origin_mocap_mm) @ trial.R_mocap_from_user @ base.R_mocap_from_user.T
+        calibrator.start_edge({"edge": edge, "add_stroke": add_stroke}, "alice")
+        for i, tip in enumerate(line):
+            calibrator.acquisitions.add({"mocap_timestamp_s": i / 120.0, "receive_time_ns": 0, "tip_mm": tip.tolist()})
+        calibrator.stop_edge({}, "alice")
+
+    for edge in ("x", "y"):
+        trace(edge, trials[0], add_stroke=False)
+        trace(edge, trials[1], add_stroke=True)
+    feedback = calibrator.acquisitions.feedback()
+    assert feedback["strokes"]["x"] == feedback["strokes"]["y"] == 2
+    assert feedback["points"]["x"] == len(trials[0].x_line) + len(trials[1].x_line)
+    result = calibrator.compute({}, "alice")
+    frame = result["frame"]
+    assert np.linalg.norm(np.array(frame["origin_mocap_mm"]) - base.origin_mocap_mm) < 0.05
+    # both strokes used: each edge's kept points are about both moving parts, no rest pile
+    kept = frame["diagnostics"]["x_line"]["points_kept"]
+    assert 1.8 * config.points_per_edge <= kept <= 2 * config.points_per_edge + 40
+    assert published and published[-1]["calibration_id"] == result["id"]
+    # the contact model takes the pooled strokes too (here, with no slack, it sits near the optimal fit)
+    seated = calibrator.compute({"method": "seated"}, "alice")["frame"]
+    assert np.linalg.norm(np.array(seated["origin_mocap_mm"]) - base.origin_mocap_mm) < 0.15
+    with pytest.raises(PbdError, match="optimal, paper or seated"):
+        calibrator.compute({"method": "best"}, "alice")
+    # a new start without add_stroke starts the edge over
+    trace("x", trials[0], add_stroke=False)
+    assert calibrator.acquisitions.feedback()["strokes"]["x"] == 1

@@ -218,6 +218,8 @@ ACQUISITION = Schema(
         Field("purpose", "str", "calibrate | verify", nullable=True),
         Field("active", "bool", "collecting now"),
         Field("points", "dict", "{x, y, verify_x, verify_y}: points collected per buffer"),
+        Field("strokes", "dict", "{x, y, verify_x, verify_y}: strokes in each buffer (an edge traced again "
+              "with add_stroke adds one)", required=False),
         Field("span_mm", "float", "distance between the extreme points of the active buffer"),
         Field("last_tip_mm", "vec3", "latest tip", nullable=True),
     ),

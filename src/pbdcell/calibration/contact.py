@@ -11,6 +11,8 @@ the edge some seated points (tests/calibration/test_contact.py). Pure: arrays in
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .errors import CalibrationError
@@ -81,5 +83,5 @@ def fit_user_frame_seated(x_line, y_line, *, tip_radius: float = 0.0, cuboid_hei
             fit = fit_user_frame(x_points[keep_x], y_points[keep_y], **common)
         except CalibrationError:
             break  # too few seated points left to fit: the last frame stands
-    return fit
+    return replace(fit, method="seated")  # the frame says how it was fitted
 

@@ -99,3 +99,19 @@ def prepare_edge(trace, name: str, options: EdgeOptions) -> PreparedEdge:
     if _extent(line, kept) < min_edge_length_mm:
         raise CalibrationError(f"{name}: the moving part spans less than {min_edge_length_mm:g} mm")
     return PreparedEdge(kept, line, max(sigma, 1e-9), len(points), start, len(points) - stop, rejected)
+
+
+def pooled_strokes(strokes, name: str, options: EdgeOptions = EdgeOptions()) -> np.ndarray:
+    """Several strokes of one edge as one trace for the fit, which then keeps every point
+    (`trim_rest=False`): each stroke (a time-ordered N x 3 trace, mm) without its resting ends,
+    stacked. Each stroke rests at both ends, so pooled untrimmed the inner rests would weigh as
+    much as the whole edge. A stroke that cannot be used raises CalibrationError naming it
+    ("X line, stroke 2: ...")."""
+    pooled = []
+    for number, stroke in enumerate(strokes, 1):
+        edge = prepare_edge(stroke, f"{name}, stroke {number}", options)
+        points = np.asarray(stroke, dtype=float)
+        pooled.append(points[edge.trimmed_start:len(points) - edge.trimmed_end])
+    if not pooled:
+        raise CalibrationError(f"{name}: no stroke")
+    return np.vstack(pooled)

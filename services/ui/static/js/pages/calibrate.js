@@ -6,6 +6,12 @@ import { esc, fmt, kvRows, when } from "../dom.js";
 let historyLoaded = false;
 
 export function init(ctx) {
+  // several strokes of one edge: every stretch of it then has points where the ball sat in the corner
+  for (const button of document.querySelectorAll("[data-edge-add]")) {
+    const edge = button.dataset.edgeAdd;
+    button.addEventListener("click", () => ctx.act(`add a stroke to the ${edge} line`,
+      () => command("calibrator", "start_edge", { edge, add_stroke: true })));
+  }
   for (const button of document.querySelectorAll("[data-edge-start]")) {
     const edge = button.dataset.edgeStart;
     button.addEventListener("click", () => ctx.act(`start ${edge} line`, () => command("calibrator", "start_edge", { edge })));
@@ -87,8 +93,9 @@ function showAcquisition(a) {
   for (const edge of ["x", "y"]) {
     const active = a.active && a.edge === edge && a.purpose === "calibrate";
     const span = active ? `, span ${fmt(a.span_mm, 1)} mm` : "";
-    document.getElementById(`acq-${edge}`).textContent =
-      `${a.points[edge] || 0} points${span}${active ? " — collecting" : ""}`;
+    const strokes = (a.strokes || {})[edge] || 0;
+    document.getElementById(`acq-${edge}`).textContent = `${a.points[edge] || 0} points`
+      + `${strokes > 1 ? ` in ${strokes} strokes` : ""}${span}${active ? " — collecting" : ""}`;
   }
   document.getElementById("acq-live").textContent = a.active
     ? `Collecting the ${a.edge} ${a.purpose === "verify" ? "verify trace" : "line"}: move the tip ball along the edge.`
