@@ -70,11 +70,14 @@ class Acquisitions:
     def _points(self, name: str) -> int:
         return sum(len(stroke) for stroke in self.buffers[name])
 
+    def _strokes(self, name: str) -> int:
+        return sum(1 for stroke in self.buffers[name] if stroke)  # a stroke stopped before any tip is none
+
     def stop(self) -> dict:
         with self._lock:
             name, self.active = self.active, None
             return {"buffer": name, "points": self._points(name) if name else 0,
-                    "strokes": len(self.buffers[name]) if name else 0}
+                    "strokes": self._strokes(name) if name else 0}
 
     def add(self, tip: dict) -> None:
         t = tip["mocap_timestamp_s"]
@@ -103,7 +106,7 @@ class Acquisitions:
                 edge=active[-1] if active else None,
                 purpose=None if active is None else ("verify" if active.startswith("verify") else "calibrate"),
                 active=active is not None, points={k: self._points(k) for k in self.buffers},
-                strokes={k: sum(1 for stroke in v if stroke) for k, v in self.buffers.items()},
+                strokes={k: self._strokes(k) for k in self.buffers},
                 span_mm=span, last_tip_mm=self.last_tip)
 
 
