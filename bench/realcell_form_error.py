@@ -75,10 +75,11 @@ def main(demonstrations: int = 12, calibrations: int = 10) -> None:
              ("without the robot", ("without", "robot"), fitted["paper"]),
              ("without the bar's drift", ("without", "mocap.drift"), fitted_no_drift["paper"]),
              ("all sources, true frame", (), truth))
+    all_sources = true_frame_runs(base)  # the runs of every cell that ablates nothing, planned once
     for cell, ablate, frames in cells:
         campaign = replace(base, ablate=ablate)
         per, pooled, registered, joint = [], [], [], []
-        reference, runs, world = true_frame_runs(campaign)
+        reference, runs, world = true_frame_runs(campaign) if ablate else all_sources
         for k, frame in enumerate(frames):
             traces = calibrated_sheets(campaign, runs, frame, world)
             per.append(_figures(reference, traces))
@@ -97,7 +98,7 @@ def main(demonstrations: int = 12, calibrations: int = 10) -> None:
             _row(cell, f"pooled over {groups} calibrations", _figures(reference, pooled))
         _row(cell, "registered, each trace", _figures(reference, registered))
         _row(cell, "registered jointly per campaign: median", np.median(joint, axis=0))
-    reference, runs, world = true_frame_runs(base)
+    reference, runs, world = all_sources
     distance = np.median([np.hypot(*run.pen_user_mm.mean(axis=0)[:2]) for run in runs])
     for scale in (0.0, 0.5, 1.5):
         per = [_figures(reference, _placed_sheets(base, runs, frame, world, scale)) for frame in fitted["paper"]]

@@ -138,9 +138,10 @@ class Calibrator:
 
     def calibrate(self, x_strokes: list[np.ndarray], y_strokes: list[np.ndarray], operator: str | None,
                   method: str | None) -> dict:
-        result = self.fit(x_strokes or [np.zeros((0, 4))], y_strokes or [np.zeros((0, 4))],
-                          method or self.settings.method)
-        x_line, y_line = (np.vstack(s) if s else np.zeros((0, 4)) for s in (x_strokes, y_strokes))
+        # an edge never traced is one empty stroke: the fit says how many points it needs
+        x_strokes, y_strokes = (strokes or [np.zeros((0, 4))] for strokes in (x_strokes, y_strokes))
+        result = self.fit(x_strokes, y_strokes, method or self.settings.method)
+        x_line, y_line = np.vstack(x_strokes), np.vstack(y_strokes)
         calibration = self.store.add(result.to_json(), x_line, y_line, operator)
         self.publish_frame(frame_message(calibration, time.time_ns()))
         return {"id": calibration.id, "frame": calibration.frame}

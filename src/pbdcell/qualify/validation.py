@@ -157,7 +157,6 @@ def beat_rows(published_method: dict, pbdcell: dict) -> list[dict]:
     return rows
 
 
-
 def _ablation_campaign(campaign: Campaign) -> Campaign | None:
     small = replace(campaign, calibrations=campaign.ablation_calibrations,
                     demonstrations=campaign.ablation_demonstrations)
