@@ -138,7 +138,9 @@ services:
       <<: *bus
       PBD_ZENOH_USER: tracker
       PBD_ZENOH_PASSWORD_FILE: /run/secrets/tracker_password
+      PBD_TRACKER_FIXTURE_REFERENCE_PATH: /var/lib/pbdcell/tracker/fixture-reference.json
     secrets: [tracker_password]
+    volumes: [tracker:/var/lib/pbdcell/tracker]
     networks: [cell]
     healthcheck: *health
 
@@ -233,6 +235,7 @@ networks:
   plant: {}
 
 volumes:
+  tracker: {}
   calibrations: {}
   demonstrations: {}
   runs: {}

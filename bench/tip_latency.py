@@ -145,7 +145,7 @@ def run(rate_hz: float, seconds: float, zenohd: str | None = None, whole_cell: b
         subs.append(session.declare_subscriber(two_hops.RELAYED_KEY, zenoh.handlers.Callback(on_floor, indirect=False)))
         procs.append(subprocess.Popen([sys.executable, two_hops.__file__, "--role", "relay", "--endpoint", endpoint],
                                       stdout=open(os.path.join(logs, "floor-relay.log"), "wb"), stderr=subprocess.STDOUT))
-    start("tracker")
+    start("tracker", "--fixture-reference-path", os.path.join(logs, "fixture-reference.json"))
     if whole_cell:  # the other consumers of frames and tips, as `pbdcell up` runs them
         start("calibrator", "--db-path", os.path.join(logs, "calibrator.sqlite"))
         start("planner", "--db-path", os.path.join(logs, "planner.sqlite"))

@@ -61,7 +61,7 @@ ENV PATH=/opt/pbdcell/bin:$PATH PYTHONUNBUFFERED=1 PYTHONDONTWRITEBYTECODE=1 \
 # services start at once on a restart). Compiled once here instead (13 MB).
 RUN python3 -m compileall -q -j 0 "$(python3 -c 'import sysconfig; print(sysconfig.get_path("stdlib"))')" \
  && useradd --system --uid 10001 --user-group --home-dir /var/lib/pbdcell --shell /usr/sbin/nologin pbdcell \
- && mkdir -p /var/lib/pbdcell/calibrator /var/lib/pbdcell/planner /var/lib/pbdcell/robot-gateway \
+ && mkdir -p /var/lib/pbdcell/tracker /var/lib/pbdcell/calibrator /var/lib/pbdcell/planner /var/lib/pbdcell/robot-gateway \
              /var/lib/pbdcell/ui /var/lib/pbdcell/controller \
  && chown -R pbdcell:pbdcell /var/lib/pbdcell
 COPY --from=runtime-deps /opt/pbdcell /opt/pbdcell

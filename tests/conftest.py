@@ -97,9 +97,11 @@ def router_endpoint(tmp_path):
 
 
 @pytest.fixture
-def cell_env(router_endpoint):
+def cell_env(router_endpoint, tmp_path):
     env = {k: v for k, v in os.environ.items() if not k.startswith("PBD_")}
-    env.update(PBD_CELL_ID="test", PBD_ZENOH_CONNECT=router_endpoint)
+    # the tracker keeps its fixture reference across restarts: each test's own, not the checkout's var/
+    env.update(PBD_CELL_ID="test", PBD_ZENOH_CONNECT=router_endpoint,
+               PBD_TRACKER_FIXTURE_REFERENCE_PATH=str(tmp_path / "fixture-reference.json"))
     return env
 
 

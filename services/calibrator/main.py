@@ -52,6 +52,7 @@ class Acquisitions:
     def __init__(self, max_points: int) -> None:
         self.max_points = max_points
         self.buffers: dict[str, list[list[list[float]]]] = {name: [] for name in BUFFERS}  # strokes of samples
+        self.references: dict[str, set] = {name: set() for name in BUFFERS}  # the tips' fixture references
         self.active: str | None = None
         self.last_tip: list[float] | None = None
         self._lock = threading.Lock()
@@ -62,6 +63,8 @@ class Acquisitions:
         name = edge if purpose == "calibrate" else f"verify_{edge}"
         with self._lock:
             strokes = self.buffers[name] if add_stroke and purpose == "calibrate" else []
+            if not strokes:
+                self.references[name] = set()
             strokes.append([])
             self.buffers[name] = strokes
             self.active = name
@@ -86,6 +89,18 @@ class Acquisitions:
             self.last_tip = tip["tip_mm"]
             if self.active and self._points(self.active) < self.max_points:
                 self.buffers[self.active][-1].append(sample)
+                self.references[self.active].add(tip.get("fixture_reference"))
+
+    def fixture_reference(self, *names: str) -> str | None:
+        """The one fixture reference the buffers' tips were corrected to (None: uncorrected tips).
+        Uncorrected tips beside corrected ones are the same view: the tracker took its reference
+        from those frames (its first second)."""
+        with self._lock:
+            seen = set().union(*(self.references[name] for name in names)) - {None}
+        if len(seen) > 1:
+            raise PbdError("the tracker's fixture reference changed while the edges were traced ("
+                           + ", ".join(sorted(str(r) for r in seen)) + "): trace them again")
+        return next(iter(seen), None)
 
     def strokes(self, name: str) -> list[np.ndarray]:
         """The buffer's strokes that hold samples, each (N, 4): t, x, y, z."""
@@ -137,12 +152,14 @@ class Calibrator:
         return fit(x, y, trim_rest=False, **options)
 
     def calibrate(self, x_strokes: list[np.ndarray], y_strokes: list[np.ndarray], operator: str | None,
-                  method: str | None) -> dict:
+                  method: str | None, fixture_reference: str | None = None) -> dict:
         # an edge never traced is one empty stroke: the fit says how many points it needs
         x_strokes, y_strokes = (strokes or [np.zeros((0, 4))] for strokes in (x_strokes, y_strokes))
         result = self.fit(x_strokes, y_strokes, method or self.settings.method)
         x_line, y_line = np.vstack(x_strokes), np.vstack(y_strokes)
-        calibration = self.store.add(result.to_json(), x_line, y_line, operator)
+        # the view of the bar the frame is in: a demonstration in another one is refused (the planner)
+        frame = {**result.to_json(), "fixture_reference": fixture_reference}
+        calibration = self.store.add(frame, x_line, y_line, operator)
         self.publish_frame(frame_message(calibration, time.time_ns()))
         return {"id": calibration.id, "frame": calibration.frame}
 
@@ -156,7 +173,7 @@ class Calibrator:
 
     def compute(self, args: dict, operator: str | None) -> dict:
         return self.calibrate(self.acquisitions.strokes("x"), self.acquisitions.strokes("y"), operator,
-                              args.get("method"))
+                              args.get("method"), self.acquisitions.fixture_reference("x", "y"))
 
     def calibrate_traces(self, args: dict, operator: str | None) -> dict:
         try:

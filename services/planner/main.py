@@ -75,6 +75,30 @@ class MotiveMode:
         return None
 
 
+class FixtureViews:
+    """Whether the tips are corrected to the fixture reference the user frame was calibrated
+    against (the tracker's drift check): a frame of another view of the bar would move every
+    sample by the bar's drift between the two references."""
+
+    def __init__(self) -> None:
+        self.tips: str | None = None  # the newest tip's reference (None: none yet, or an uncorrected tip)
+        self.frame: str | None = None
+
+    def on_tip(self, tip: dict) -> None:
+        self.tips = tip.get("fixture_reference")
+
+    def on_frame(self, message: dict) -> None:
+        self.frame = message["frame"].get("fixture_reference")
+
+    def refusal(self) -> str | None:
+        # Uncorrected tips are no other view: the tracker is taking its reference from those very
+        # frames (its first second), or the drift check is off, which its status says.
+        if self.frame is None or self.tips is None or self.tips == self.frame:
+            return None
+        return (f"the user frame was calibrated against fixture reference {self.frame}, the tracker corrects tips "
+                f"to {self.tips}: the reference was taken again since, so calibrate the user frame again")
+
+
 class Recorder:
     """The demonstration being recorded: tips buffered, then committed by `flush()`.
 
@@ -244,10 +268,19 @@ class Planner:
         self.settings, self.store, self.announce = settings, store, announce
         self.recorder = Recorder(store, max_pending=settings.max_pending_samples, log=log)
         self.motive = MotiveMode()
+        self.views = FixtureViews()
+
+    def on_frame(self, message: dict) -> None:
+        self.recorder.on_frame(message)
+        self.views.on_frame(message)
+
+    def on_tip(self, tip: dict) -> None:
+        self.views.on_tip(tip)
+        self.recorder.on_tip(tip)
 
     def start_demo(self, args: dict, operator: str | None) -> dict:
         allowed = self.settings.record_edit_mode or args.get("allow_edit_mode") is True
-        refusal = self.motive.refusal(allowed)
+        refusal = self.motive.refusal(allowed) or self.views.refusal()
         if refusal:
             raise PbdError(refusal)
         return self.recorder.start(operator)
@@ -328,11 +361,11 @@ def main(argv: list[str]) -> int:
         planner = Planner(settings, store, plans.send, svc.log)
         for name, handler in planner.commands().items():
             svc.command(name, handler)
-        svc.subscribe(TOPICS["user_frame"], planner.recorder.on_frame)
+        svc.subscribe(TOPICS["user_frame"], planner.on_frame)
         in_force = svc.latched(TOPICS["user_frame"])
         if in_force is not None:
-            planner.recorder.on_frame(in_force)
-        svc.subscribe(TOPICS["tip_pose"], planner.recorder.on_tip, inline=True)
+            planner.on_frame(in_force)
+        svc.subscribe(TOPICS["tip_pose"], planner.on_tip, inline=True)
         svc.subscribe(TOPICS["capture_status"], planner.motive.on_capture_status)
         svc.every(settings.commit_period_s, planner.recorder.flush_quietly)
         svc.every(0.5, lambda: recording.send(planner.recorder.status()))

@@ -4,15 +4,22 @@ Method `markers` finds the pointer's three markers among all markers of the fram
 (robust to ghosts and other objects); method `rigid_body` takes a Motive rigid body
 whose pivot is the tip (or sits at a known offset from it). Frames where the model
 does not fit are counted by reason on `tracker_status`, never published as tips.
+
+The drift check (`drift_check`, on by default) takes a reference of the static markers the bar
+sees (the fixture) and subtracts from every tip how far they seem to have moved since
+(pbdcell.tracking.fixture); the reference is kept in `fixture_reference_path` across restarts.
+Command (pbd/<cell>/tracker/cmd/...): retake_fixture_reference (after the fixture or the bar was
+moved on purpose, or Motive was calibrated again: calibrate the user frame again after it).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections import Counter
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Callable, Literal
 
 from pydantic import Field
 
@@ -25,6 +32,7 @@ from pbdcell.bus.service import running
 from pbdcell.errors import PbdError
 from pbdcell.geometry import quat_xyzw_from_matrix
 from pbdcell.tracking import default_pointer_model, load_pointer_model, tip_from_rigid_body, track_fit
+from pbdcell.tracking.fixture import DriftCheck, FixtureReference
 
 
 class TrackerSettings(ServiceSettings):
@@ -33,6 +41,10 @@ class TrackerSettings(ServiceSettings):
     rigid_body_id: NonNegativeInt = Field(1, description="rigid_body method: Motive's rigid body id")
     tolerance_mm: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = Field(
         1.0, description="pair-distance tolerance when labelling markers, mm (about 4 sigma)")
+    drift_check: bool = Field(True, description="subtract the bar's drift, measured on the static markers it sees "
+                                                "(the fixture), from every tip (docs/tracking.md)")
+    fixture_reference_path: Text = Field("var/tracker/fixture-reference.json",
+                                         description="where the fixture's reference is kept across restarts")
 
 
 def rejection_kind(reason: str) -> str:
@@ -44,7 +56,8 @@ def rejection_kind(reason: str) -> str:
 
 
 class Tracker:
-    def __init__(self, settings: TrackerSettings) -> None:
+    def __init__(self, settings: TrackerSettings, reference: FixtureReference | None = None,
+                 on_reference: Callable[[FixtureReference], None] | None = None) -> None:
         self.settings = settings
         self.model = (load_pointer_model(json.loads(Path(settings.pointer_model).read_text()))
                       if settings.pointer_model else default_pointer_model())
@@ -52,32 +65,44 @@ class Tracker:
         self.frames = 0
         self.rejected: Counter = Counter()
         self._published = RecentWindow(1.0)
+        self.drift = DriftCheck(reference) if settings.drift_check else None
+        self._on_reference = on_reference
 
     def tip_message(self, frame: dict) -> dict | None:
         self.frames += 1
+        markers = unpack_vec3(frame["markers_mm"])  # an (N, 3) view of the frame's packed markers
         if self.settings.method == "rigid_body":
-            pose = self._rigid_body_pose(frame)
+            pose, pointer_rows = self._rigid_body_pose(frame), ()
         else:
-            pose = self._marker_pose(frame)
+            pose, pointer_rows = self._marker_pose(markers)
+        drift = self.drift
+        if drift is not None and drift.observe(markers.tolist(), pointer_rows, frame["receive_time_ns"]):
+            if self._on_reference is not None:
+                self._on_reference(drift.reference)
         if pose is None:
             return None
         tip, orientation, residual, quality = pose
+        corrected = {}
+        if drift is not None and drift.offset_mm is not None:
+            offset = drift.offset_mm
+            tip = [tip[0] - offset[0], tip[1] - offset[1], tip[2] - offset[2]]
+            corrected = {"fixture_shift_mm": offset, "fixture_reference": drift.reference.reference_id}
         message = TIP_POSE.build(
             seq=self.seq, frame=frame["frame"], mocap_timestamp_s=frame["mocap_timestamp_s"],
             receive_time_ns=frame["receive_time_ns"], tip_mm=tip, orientation_xyzw=orientation,
-            residual_mm=residual, quality=quality, method=self.settings.method)
+            residual_mm=residual, quality=quality, method=self.settings.method, **corrected)
         self.seq += 1
         self._published.add()
         return message
 
-    def _marker_pose(self, frame: dict):
-        # the frame's packed markers as an (N, 3) view; track_fit answers in plain lists, what the message carries
-        markers = unpack_vec3(frame["markers_mm"])
+    def _marker_pose(self, markers):
+        """(pose or None, the pointer's rows); track_fit answers in plain lists, what the message carries."""
         result = track_fit(self.model, markers, tolerance_mm=self.settings.tolerance_mm)
         if not result.ok:
             self.rejected[rejection_kind(result.reason)] += 1
-            return None
-        return result.tip_mm, quat_xyzw_from_matrix(result.R_mocap_from_pointer), result.residual_rms_mm, result.quality
+            return None, result.marker_indices
+        pose = result.tip_mm, quat_xyzw_from_matrix(result.R_mocap_from_pointer), result.residual_rms_mm, result.quality
+        return pose, result.marker_indices
 
     def _rigid_body_pose(self, frame: dict):
         body = next((b for b in frame["rigid_bodies"] if b["id"] == self.settings.rigid_body_id), None)
@@ -87,10 +112,40 @@ class Tracker:
         tip = tip_from_rigid_body(body["position_mm"], body["orientation_xyzw"])
         return [float(v) for v in tip], body["orientation_xyzw"], body["mean_error_mm"], 1.0
 
+    def drift_status(self) -> dict:
+        drift = self.drift
+        if drift is None:
+            return {"state": "off"}
+        reference, offset = drift.reference, drift.offset_mm  # read once: the frame thread replaces them
+        if reference is None:
+            return {"state": "taking_reference"}
+        return {"state": "referenced" if offset is not None else "fixture_not_seen",
+                "reference_id": reference.reference_id, "taken_time_ns": reference.taken_time_ns,
+                "reference_markers": len(reference.markers_mocap_mm), "markers_seen": drift.markers_found,
+                "shift_mm": offset, "steps": drift.steps}
+
     def status(self) -> dict:
         rate = float(len(self._published.values()))
         return TRACKER_STATUS.build(model=self.model.name, frames=self.frames, tips=self.seq,
-                                    rejected=dict(self.rejected), rate_hz=rate)
+                                    rejected=dict(self.rejected), rate_hz=rate, drift_check=self.drift_status())
+
+
+def load_reference(path: Path) -> tuple[FixtureReference | None, str | None]:
+    """(the stored reference or None, why a stored file was not usable)."""
+    try:
+        return FixtureReference.from_dict(json.loads(path.read_text())), None
+    except FileNotFoundError:
+        return None, None
+    except (OSError, ValueError, RecursionError) as error:
+        return None, f"{path}: {getattr(error, 'strerror', None) or error}"
+
+
+def store_reference(path: Path, reference: FixtureReference) -> None:
+    """Written whole or not at all (a crash mid-write leaves the old file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(json.dumps(reference.to_dict(), indent=1))
+    os.replace(partial, path)
 
 
 def main(argv: list[str]) -> int:
@@ -103,8 +158,19 @@ def main(argv: list[str]) -> int:
     except ConfigError as error:
         print(f"pbdcell tracker: {error}", file=sys.stderr)
         return 2
+    reference_path = Path(settings.fixture_reference_path)
+    reference, unusable = load_reference(reference_path) if settings.drift_check else (None, None)
+    stored: list[str] = []  # what became of the last new reference, for the log (written off the frame path)
+
+    def on_reference(new: FixtureReference) -> None:
+        try:
+            store_reference(reference_path, new)
+            stored.append(f"stored in {reference_path}")
+        except OSError as error:  # a full disk or a read-only volume: the reference holds until a restart
+            stored.append(f"could not be stored in {reference_path}: {error.strerror or error}")
+
     try:
-        tracker = Tracker(settings)
+        tracker = Tracker(settings, reference, on_reference)
     except RecursionError:
         print(f"pbdcell tracker: pointer model {settings.pointer_model}: JSON nested too deeply", file=sys.stderr)
         return 2
@@ -114,6 +180,11 @@ def main(argv: list[str]) -> int:
         return 2
     with running("tracker", bus) as svc:
         svc.log.info("pointer model", name=tracker.model.name, method=settings.method)
+        if unusable:
+            svc.log.warning("fixture reference not usable, taking a new one", reason=unusable)
+        elif reference is not None:
+            svc.log.info("fixture reference", reference_id=reference.reference_id,
+                         markers=len(reference.markers_mocap_mm))
         tips = svc.publisher(TOPICS["tip_pose"])
         status = svc.publisher(TOPICS["tracker_status"], reliable=False)
 
@@ -125,6 +196,21 @@ def main(argv: list[str]) -> int:
         # Inline, on Zenoh's network thread: tracking is fast, and a hand-off to another thread
         # (ours, or the binding's) would cost more than it does; nothing else here is busy.
         svc.subscribe(TOPICS["mocap_frames"], on_frame, inline=True, network_thread=True)
-        svc.every(1.0, lambda: status.send(tracker.status()))
+
+        def retake_fixture_reference(args: dict, operator: str | None) -> dict:
+            if tracker.drift is None:
+                raise PbdError("the drift check is off (tracker setting drift_check)")
+            tracker.drift.retake()
+            return {"state": "taking_reference"}
+
+        svc.command("retake_fixture_reference", retake_fixture_reference)
+
+        def report() -> None:
+            while stored:
+                outcome = stored.pop(0)
+                (svc.log.info if outcome.startswith("stored") else svc.log.error)("fixture reference taken: " + outcome)
+            status.send(tracker.status())
+
+        svc.every(1.0, report)
         svc.wait()
     return 0

@@ -51,7 +51,7 @@ def cell_children(args: argparse.Namespace) -> list[Child]:
                       *natnet]),
         Child("capture", ["capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
                           "--interface", "127.0.0.1", *natnet]),
-        Child("tracker", ["tracker"]),
+        Child("tracker", ["tracker", "--fixture-reference-path", f"{args.state_dir}/fixture-reference.json"]),
         Child("calibrator", ["calibrator", "--db-path", f"{args.state_dir}/calibrator.sqlite"]),
         Child("planner", ["planner", "--db-path", f"{args.state_dir}/planner.sqlite"]),
         Child("sim-robot", ["sim-robot", "--ftp-port", str(args.robot_ftp_port), "--tcp-port", str(args.robot_tcp_port),

@@ -135,3 +135,34 @@ def test_an_edge_traced_again_with_add_stroke_is_pooled_into_one_fit(tmp_path):
     # a new start without add_stroke starts the edge over
     trace("x", trials[0], add_stroke=False)
     assert calibrator.acquisitions.feedback()["strokes"]["x"] == 1
+
+
+def test_the_frame_keeps_the_fixture_reference_of_its_tips_and_a_change_midway_is_refused(tmp_path):
+    """The tracker's drift check corrects tips to one view of the bar: the frame says which, and
+    edges traced across a retaken reference are two views, refused."""
+    from pbdcell.errors import PbdError
+    from pbdcell.storage.calibrations import CalibrationStore
+    from pbdcell_calibrator.main import Calibrator, CalibratorSettings
+
+    trial, x_line, y_line = traces(7)
+    settings = CalibratorSettings(db_path=str(tmp_path / "c.sqlite"), tip_radius_mm=3.0, cuboid_height_mm=50.0)
+    calibrator = Calibrator(settings, CalibrationStore(settings.db_path), lambda message: None)
+
+    def trace(edge: str, line, reference: str | None) -> None:
+        calibrator.start_edge({"edge": edge}, "alice")
+        for t, *tip in line:
+            extra = {} if reference is None else {"fixture_reference": reference, "fixture_shift_mm": [0.0, 0.0, 0.1]}
+            calibrator.acquisitions.add({"mocap_timestamp_s": t, "receive_time_ns": 0, "tip_mm": tip, **extra})
+        calibrator.stop_edge({}, "alice")
+
+    trace("x", x_line, "fixture-1")
+    trace("y", y_line, "fixture-1")
+    frame = calibrator.compute({}, "alice")["frame"]
+    assert frame["fixture_reference"] == "fixture-1"
+    assert calibrator.store.current().frame["fixture_reference"] == "fixture-1"  # stored with it
+    trace("y", y_line, "fixture-2")
+    with pytest.raises(PbdError, match="fixture reference changed .*fixture-1, fixture-2.*trace them again"):
+        calibrator.compute({}, "alice")
+    trace("x", x_line, None)
+    trace("y", y_line, None)
+    assert calibrator.compute({}, "alice")["frame"]["fixture_reference"] is None  # uncorrected tips

@@ -50,3 +50,28 @@ def test_flushes_from_two_threads_store_every_sample_once(tmp_path):
     assert summary["samples"] == total and summary["state"] == "done"
     frames = [int(row[4]) for row in store.samples(demo)]
     assert frames == list(range(total))
+
+
+def test_a_demonstration_in_another_view_of_the_bar_than_its_frame_is_refused(tmp_path):
+    """The frame was calibrated against one fixture reference; tips corrected to another (the
+    reference retaken since) would lie off by the bar's drift between the two."""
+    import pytest
+
+    from pbdcell.errors import PbdError
+    from pbdcell_planner.main import Planner, PlannerServiceSettings
+
+    planner = Planner(PlannerServiceSettings(db_path=str(tmp_path / "p.sqlite")),
+                      DemonstrationStore(tmp_path / "p.sqlite"), lambda message: None)
+    message = {**FRAME, "frame": {**FRAME, "fixture_reference": "fixture-1"}}
+    planner.on_frame(message)
+    planner.start_demo({}, "alice")  # no tip seen yet: nothing to compare
+    planner.recorder.stop()
+    planner.on_tip({**tip(1), "fixture_reference": "fixture-2", "fixture_shift_mm": [0.0, 0.0, 0.2]})
+    with pytest.raises(PbdError, match="calibrated against fixture reference fixture-1.*fixture-2.*calibrate"):
+        planner.start_demo({}, "alice")
+    planner.on_tip({**tip(3), "fixture_reference": "fixture-1"})
+    assert planner.start_demo({}, "alice")["calibration_id"] == "cal-1"
+    planner.recorder.stop()
+    planner.on_frame({**FRAME, "frame": dict(FRAME)})  # a frame of uncorrected tips: any tips will do
+    planner.on_tip({**tip(4), "fixture_reference": "fixture-2"})
+    planner.start_demo({}, "alice")

@@ -165,6 +165,11 @@ TIP_POSE = Schema(
         Field("residual_mm", "float", "RMS marker fit residual"),
         Field("quality", "float", "1 = perfect fit, 0 = at the rejection threshold"),
         Field("method", "str", "markers | rigid_body"),
+        Field("fixture_shift_mm", "vec3", "the drift check's correction, already subtracted from tip_mm: how far the "
+              "static fixture's markers seem to have moved since the reference (absent while the tracker has none)",
+              required=False),
+        Field("fixture_reference", "str", "the fixture reference tip_mm is corrected to; a user frame calibrated "
+              "against another one is stale", required=False),
     ),
 )
 
@@ -176,6 +181,8 @@ TRACKER_STATUS = Schema(
         Field("tips", "int", "tip poses published"),
         Field("rejected", "dict", "{reason: count} of frames where the model did not fit"),
         Field("rate_hz", "float", "tip poses per second over the last second"),
+        Field("drift_check", "dict", "{state: off | taking_reference | referenced | fixture_not_seen, reference_id, "
+              "taken_time_ns, reference_markers, markers_seen, shift_mm, steps} (docs/tracking.md)", required=False),
     ),
 )
 
