@@ -128,6 +128,8 @@ CHANGES = (
     Action("calibrator", "compute", ComputeArgs, "Fit the user frame from the collected edges; it becomes current"),
     Action("calibrator", "verify", VerifyArgs, "Compare a verify trace with the current frame"),
     Action("calibrator", "make_current", IdArgs, "Make a stored calibration the current one"),
+    Action("tracker", "retake_fixture_reference", NoArgs,
+           "Take the drift check's fixture reference again (then calibrate the user frame again)"),
     Action("planner", "start_demo", StartDemoArgs, "Start recording a demonstration"),
     Action("planner", "stop_demo", NoArgs, "Stop recording"),
     Action("planner", "seam_start", NoArgs, "Mark the start of a seam in the demonstration"),

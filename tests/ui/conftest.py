@@ -30,7 +30,8 @@ def ui_cell(tmp_path_factory):
     router = subprocess.Popen([sys.executable, "-m", "pbdcell", "router", "--listen", endpoint],
                               stdout=router_log, stderr=subprocess.STDOUT)
     env = {k: v for k, v in os.environ.items() if not k.startswith("PBD_")}
-    env.update(PBD_CELL_ID="test", PBD_ZENOH_CONNECT=endpoint)
+    env.update(PBD_CELL_ID="test", PBD_ZENOH_CONNECT=endpoint,
+               PBD_TRACKER_FIXTURE_REFERENCE_PATH=str(directory / "fixture-reference.json"))
     processes = Processes(env, directory)
     try:
         wait_for_port(port)

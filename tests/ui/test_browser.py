@@ -156,6 +156,12 @@ def test_calibrate_with_the_guided_edges(page, cell):
     page.wait_for_selector("#cal-result-table")
     assert "predicted error 1 m away" in page.text_content("#cal-result")
     assert "noise only" in page.text_content("#cal-prediction-note")  # not the whole error of a real cell
+    # the tracker's drift check: the view of the bar the frame is in, and the fixture it is measured on
+    assert page.text_content("#cal-result-table tr:has(th:text-is('fixture reference')) td").startswith("fixture-")
+    shown_origin = page.text_content("#cal-result-table tr:has(th:text-is('origin (mocap mm)')) td")
+    assert len(shown_origin.split(", ")) == 3, shown_origin
+    page.wait_for_function("document.querySelector('#drift-check').textContent.startsWith('on: reference fixture-')")
+    assert "4 of its 4 markers seen" in page.text_content("#drift-check")
     page.wait_for_selector("#cal-history tr.current")
     page.wait_for_selector("#view-top polyline[stroke='var(--edge)']")  # the two traced edges
     page.wait_for_selector("#view-side polyline[data-cuboid]", state="attached")   # the block, drawn in the user frame

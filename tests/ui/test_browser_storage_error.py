@@ -29,11 +29,13 @@ def test_the_teach_page_says_when_samples_are_not_stored(ui_cell):
         page.click("#tabs button[data-page=teach]")
         text = "document.querySelector('#recording').textContent"
 
-        def show(payload: bytes, expected: str) -> None:
+        def show(payload: bytes, expected: str, unless: str | None = None) -> None:
+            # `unless`: what the previous message showed beside `expected` (its text may hold both)
             deadline = time.monotonic() + 20
             while time.monotonic() < deadline:  # the UI's subscription may still be on its way
                 session.put(key, payload)
-                if expected in (page.evaluate(text) or ""):
+                shown = page.evaluate(text) or ""
+                if expected in shown and (unless is None or unless not in shown):
                     return
                 time.sleep(0.2)
             pytest.fail(f"{expected!r} never shown: {page.evaluate(text)!r}")
@@ -42,6 +44,6 @@ def test_the_teach_page_says_when_samples_are_not_stored(ui_cell):
              "NOT STORING: planner.sqlite: database or disk is full; 480 samples waiting")
         assert page.get_attribute("#recording", "class") == "warning"
         show(recording(storage_error=None, samples_pending=0, samples_lost=130), "130 samples LOST")
-        show(recording(storage_error=None, samples_pending=0, samples_lost=0), "240 samples stored")
+        show(recording(storage_error=None, samples_pending=0, samples_lost=0), "240 samples stored", unless="LOST")
         assert page.get_attribute("#recording", "class") == "muted"
         browser.close()

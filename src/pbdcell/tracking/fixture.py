@@ -17,7 +17,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-STILL_MM = 0.5  # a fixture marker's largest distance from its mean while the reference is taken
+STILL_MM = 1.0  # a fixture marker's largest distance from its mean while the reference is taken: 7 sigmas
+#                of a far marker's depth noise on the simulated cell; a hand-held object drifts more in a second
 MATCH_RADIUS_MM = 5.0  # how far a fixture marker may seem to move: ten times the drift's depth sigma
 MIN_MARKERS = 3  # fewer, and one wrong match could carry the median
 SEEN_FRACTION = 0.9  # of the reference frames a fixture marker must be seen in
@@ -65,9 +66,9 @@ def _near(point, rows, radius_mm: float, skip=()) -> list[int]:
 
 def static_markers(frames: list[list], *, still_mm: float = STILL_MM, match_radius_mm: float = MATCH_RADIUS_MM,
                    seen_fraction: float = SEEN_FRACTION) -> list[tuple[float, float, float]]:
-    """The mean position of every marker that stayed within `still_mm` of where it was first
-    seen over `frames` (each a list of [x, y, z] rows, the pointer's own rows left out) and was
-    seen in `seen_fraction` of them. Two such markers closer than `match_radius_mm` are both
+    """The mean position of every marker that stayed within `still_mm` of its mean over `frames`
+    (each a list of [x, y, z] rows, the pointer's own rows left out) and was seen in
+    `seen_fraction` of them. Two such markers closer than `match_radius_mm` are both
     dropped: later frames could not tell them apart."""
     if not frames:
         return []
@@ -77,7 +78,7 @@ def static_markers(frames: list[list], *, still_mm: float = STILL_MM, match_radi
             continue
         track = []
         for rows in frames:
-            near = _near(first, rows, still_mm)
+            near = _near(first, rows, 2 * still_mm)  # the first sighting is as noisy as the others
             if len(near) == 1:
                 track.append(rows[near[0]])
         if len(track) < seen_fraction * len(frames):

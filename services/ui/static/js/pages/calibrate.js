@@ -34,6 +34,8 @@ export function init(ctx) {
       }
     });
   }
+  document.getElementById("drift-retake").addEventListener("click", () => ctx.act("retake the fixture reference",
+    () => command("tracker", "retake_fixture_reference")));
   document.getElementById("cal-compute").addEventListener("click", async () => {
     const method = document.getElementById("cal-method").value || undefined;
     const result = await ctx.act("compute calibration", () => command("calibrator", "compute", method ? { method } : {}));
@@ -75,6 +77,25 @@ export function onLive(ctx, what) {
     showSteps(a);
   }
   if (what === "user_frame" && ctx.page === "calibrate") loadHistory(ctx);
+  if (what === "tracker_status") showDriftCheck(ctx.store.latest.tracker_status.drift_check);
+}
+
+// The tracker's drift check (docs/tracking.md): the view of the bar every tip is corrected to.
+export function driftCheckText(d) {
+  if (!d) return "not reported by this tracker";
+  if (d.state === "off") return "off: tips are not corrected for the bar's drift";
+  if (d.state === "taking_reference") return "taking the fixture reference from the static markers…";
+  const moved = d.shift_mm ? Math.hypot(...d.shift_mm) : null;
+  const seen = `${d.markers_seen} of its ${d.reference_markers} markers seen`;
+  if (d.state === "fixture_not_seen") return `fixture not seen (${seen}): tips keep the last correction`;
+  return `on: reference ${d.reference_id} (${seen}); the bar's view moved ${fmt(moved, 2)} mm since`
+    + (d.steps ? `, ${d.steps} step${d.steps > 1 ? "s" : ""}` : "");
+}
+
+function showDriftCheck(d) {
+  const span = document.getElementById("drift-check");
+  span.textContent = driftCheckText(d);
+  span.classList.toggle("warning", !!d && d.state === "fixture_not_seen");
 }
 
 function showSteps(a) {
@@ -109,12 +130,14 @@ export function showResult(id, frame, stored = {}) {
     ["calibration", id],
     ["operator", stored.operator || "—"],
     ["method", frame.method],
-    ["origin (mocap mm)", (frame.origin || []).map((v) => fmt(v, 2)).join(", ")],
+    // frame files of format 2 name it origin_mocap_mm; format 1 (stored before) origin
+    ["origin (mocap mm)", (frame.origin_mocap_mm || frame.origin || []).map((v) => fmt(v, 2)).join(", ")],
     ["edge angle", `${fmt(frame.edge_angle_deg, 3)}° ± ${fmt(u.edge_angle_sigma_deg, 3)}°`],
     ["predicted error 1 m away", `X ${fmt(t1m.x, 2)} mm, Y ${fmt(t1m.y, 2)} mm (RMS, across the axis; `
       + "from the tip's noise only)"],
     ["origin σ (user mm)", (u.origin_sigma_user_mm || []).map((v) => fmt(v, 3)).join(", ")],
     ["axis angle σ", Object.entries(u.axis_angle_sigma_deg || {}).map(([k, v]) => `${k} ${fmt(v, 4)}°`).join(", ")],
+    ["fixture reference", frame.fixture_reference || "none (tips not corrected for the bar's drift)"],
     ["edge model", d.edge_model || "—"],
     ["χ²/dof", fmt(d.chi2_per_dof, 3)],
   ];
