@@ -10,8 +10,10 @@ s 0.8 / 0.3 / 0.9 mm, X angle 0.13 deg; the report's pbdcell column, from the li
 0.098 / 0.054 / 0.085 mm, 0.032 deg). With the drift check the frame is in the bar's view when the
 fixture reference was taken (a constant offset every later tip shares, so a demonstration
 cancels it): its error is read against the truth moved by that view's offset too ("ref. view").
+`--without SOURCE...` switches sources of the profile off (docs/simulation.md names them: `work`,
+`mocap.field`, `operator.lateral`, ...), to see which one a figure comes from.
 Asserts nothing.
-Run: .venv/bin/python bench/calibrator_chain.py [acquisitions (12)] [strokes per edge (3)]
+Run: .venv/bin/python bench/calibrator_chain.py [acquisitions (12)] [strokes per edge (3)] [--without SOURCE...]
 """
 import sys
 
@@ -90,9 +92,14 @@ def figures(frames: list, world, offset_mm) -> dict:
 
 
 def main(argv: list[str]) -> None:
-    acquisitions = int(argv[0]) if argv else 12
-    strokes = int(argv[1]) if len(argv) > 1 else 3
+    without = argv[argv.index("--without") + 1:] if "--without" in argv else []
+    counts = argv[:argv.index("--without")] if "--without" in argv else argv
+    acquisitions = int(counts[0]) if counts else 12
+    strokes = int(counts[1]) if len(counts) > 1 else 3
     profile = realcell.cell_profile("paper")
+    if without:
+        profile = profile.without(*without)
+        print(f"without {', '.join(without)}")
     data = run(acquisitions, strokes, profile)
     settings = CalibratorSettings(db_path=":memory:", tip_radius_mm=3.0, cuboid_height_mm=data["world"].cuboid_height_mm)
     calibrator = Calibrator(settings, CalibrationStore(settings.db_path), lambda message: None)
