@@ -60,7 +60,7 @@ def run(acquisitions: int, strokes: int, profile) -> dict:
                 frame = {"frame": k, "mocap_timestamp_s": sim.time_s, "receive_time_ns": k,
                          "markers_mm": pack_vec3(sim.markers_mm), "rigid_bodies": []}
                 for check, tracker in trackers.items():
-                    message = tracker.tip_message(frame)
+                    message = tracker.on_frame(frame, lambda m: None)
                     for edge, inside in ranges.items():
                         if message is not None and inside[k]:
                             tips[check][edge].append([sim.time_s, *message["tip_mm"]])

@@ -11,7 +11,8 @@ Rows (each timed in alternating short passes, so a shared CPU slows neither side
     translation from the centroids.
   - track: labelling and fit of a whole frame; the reference labels with our labelling (there is
     no peer for that step) and fits with scipy.
-  - Tracker.tip_message: the service's whole per-frame work (unpack, track, quaternion, message);
+  - Tracker.on_frame: the service's whole per-frame work (unpack, track, quaternion, message, and,
+    after the tip is sent, the drift check's fixture markers);
     no peer, printed for scale.
 Before timing, ours and the reference agree on every fitted frame (rotation and tip within 1e-9).
 Run: .venv/bin/python bench/tracker_speed.py [--frames N] [--seconds S]
@@ -164,7 +165,7 @@ def main() -> int:
          fits),
         ("track (label + fit)", lambda f: track(model, frame_markers(f)[0]),
          lambda f: reference_track(model, frame_markers(f)[0]), frames),
-        ("Tracker.tip_message", service.tip_message, None, frames),
+        ("Tracker.on_frame", lambda f: service.on_frame(f, lambda message: None), None, frames),
     ]
     print(f"{'':24s} {'ours us':>9s} {'scipy us':>9s} {'scipy/ours':>11s}")
     for name, ours, reference, items in rows:

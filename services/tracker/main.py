@@ -67,6 +67,7 @@ class Tracker:
         self._published = RecentWindow(1.0)
         self.drift = DriftCheck(reference) if settings.drift_check else None
         self._on_reference = on_reference
+        self._unobserved = None  # the last frame's markers, for the drift check once its tip is out
 
     def tip_message(self, frame: dict) -> dict | None:
         self.frames += 1
@@ -76,9 +77,8 @@ class Tracker:
         else:
             pose, pointer_rows = self._marker_pose(markers)
         drift = self.drift
-        if drift is not None and drift.observe(markers.tolist(), pointer_rows, frame["receive_time_ns"]):
-            if self._on_reference is not None:
-                self._on_reference(drift.reference)
+        if drift is not None:
+            self._unobserved = (markers, pointer_rows, frame["receive_time_ns"])
         if pose is None:
             return None
         tip, orientation, residual, quality = pose
@@ -94,6 +94,25 @@ class Tracker:
         self.seq += 1
         self._published.add()
         return message
+
+    def on_frame(self, frame: dict, send: Callable[[dict], None]) -> dict | None:
+        """One frame: its tip (if the pointer fits) sent, then its fixture markers observed."""
+        message = self.tip_message(frame)
+        if message is not None:
+            send(message)
+        self.observe_fixture()
+        return message
+
+    def observe_fixture(self) -> None:
+        """The last frame's fixture markers into the drift check, after its tip was sent: the
+        correction is an average over seconds, so the frame's own part in it can wait a frame,
+        and its cost stays off the tip's path."""
+        if self._unobserved is None:
+            return
+        markers, pointer_rows, time_ns = self._unobserved
+        self._unobserved = None
+        if self.drift.observe(markers.tolist(), pointer_rows, time_ns) and self._on_reference is not None:
+            self._on_reference(self.drift.reference)
 
     def _marker_pose(self, markers):
         """(pose or None, the pointer's rows); track_fit answers in plain lists, what the message carries."""
@@ -188,14 +207,13 @@ def main(argv: list[str]) -> int:
         tips = svc.publisher(TOPICS["tip_pose"])
         status = svc.publisher(TOPICS["tracker_status"], reliable=False)
 
-        def on_frame(frame: dict) -> None:
-            message = tracker.tip_message(frame)
-            if message is not None:
-                tips.send(message, built=True)
+        def send(message: dict) -> None:
+            tips.send(message, built=True)
 
         # Inline, on Zenoh's network thread: tracking is fast, and a hand-off to another thread
         # (ours, or the binding's) would cost more than it does; nothing else here is busy.
-        svc.subscribe(TOPICS["mocap_frames"], on_frame, inline=True, network_thread=True)
+        svc.subscribe(TOPICS["mocap_frames"], lambda frame: tracker.on_frame(frame, send), inline=True,
+                      network_thread=True)
 
         def retake_fixture_reference(args: dict, operator: str | None) -> dict:
             if tracker.drift is None:

@@ -18,8 +18,8 @@ def tip_errors(drift_check: bool, scenario, step_at: int) -> tuple[np.ndarray, n
         if sim.dropped:
             continue
         markers = sim.markers_mm + (STEP_MM if k >= step_at else 0.0)
-        message = tracker.tip_message({"frame": k, "mocap_timestamp_s": sim.time_s, "receive_time_ns": k,
-                                       "markers_mm": pack_vec3(markers), "rigid_bodies": []})
+        message = tracker.on_frame({"frame": k, "mocap_timestamp_s": sim.time_s, "receive_time_ns": k,
+                                    "markers_mm": pack_vec3(markers), "rigid_bodies": []}, lambda m: None)
         if message is not None:
             index.append(k)
             errors.append(np.array(message["tip_mm"]) - scenario.tip_mocap_mm[k])
@@ -48,8 +48,9 @@ def test_tips_say_which_reference_they_are_corrected_to():
     for k in range(300):
         sim = scenario.frame_at(k)
         if not sim.dropped:
-            messages.append(tracker.tip_message({"frame": k, "mocap_timestamp_s": sim.time_s, "receive_time_ns": 10 + k,
-                                                 "markers_mm": pack_vec3(sim.markers_mm), "rigid_bodies": []}))
+            messages.append(tracker.on_frame({"frame": k, "mocap_timestamp_s": sim.time_s, "receive_time_ns": 10 + k,
+                                               "markers_mm": pack_vec3(sim.markers_mm), "rigid_bodies": []},
+                                              lambda m: None))
     tips = [m for m in messages if m is not None]
     first_corrected = next(i for i, m in enumerate(tips) if "fixture_reference" in m)
     assert 100 < first_corrected < 140  # after one second of frames (120), the reference is taken
