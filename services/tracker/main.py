@@ -138,10 +138,12 @@ class Tracker:
         reference, offset = drift.reference, drift.offset_mm  # read once: the frame thread replaces them
         if reference is None:
             return {"state": "taking_reference"}
-        return {"state": "referenced" if offset is not None else "fixture_not_seen",
+        # not seen for half a second (a person in front of it, or it was moved), or never since the start
+        unseen = offset is None or drift.frames_without_fixture >= 60
+        return {"state": "fixture_not_seen" if unseen else "referenced",
                 "reference_id": reference.reference_id, "taken_time_ns": reference.taken_time_ns,
                 "reference_markers": len(reference.markers_mocap_mm), "markers_seen": drift.markers_found,
-                "shift_mm": offset, "steps": drift.steps}
+                "frames_without_fixture": drift.frames_without_fixture, "shift_mm": offset, "steps": drift.steps}
 
     def status(self) -> dict:
         rate = float(len(self._published.values()))

@@ -70,6 +70,18 @@ class Autopilot:
                 continue
         raise AutopilotError("the simulated operator did not get there in time (is `pbdcell sim --publish-truth` running?)")
 
+    def drop_queued(self) -> int:
+        """Forget what the simulated operator did until now (how many events). At the end of a
+        cycle: while the robot ran its seam the playlist went on, and the next cycle, replaying
+        those strokes at once, would press Start and Stop within milliseconds of each other."""
+        dropped = 0
+        while True:
+            try:
+                self._events.get_nowait()
+            except queue.Empty:
+                return dropped
+            dropped += 1
+
     def cycle(self, timeout_s: float = 180.0) -> dict:
         """Calibrate on the next calibration scenario, then demonstrate, plan and run the next seam."""
         deadline = time.monotonic() + timeout_s
@@ -124,6 +136,7 @@ class Autopilot:
                                                            next(iter(true_paths.values())))
         if self.run_robot:
             result["run"] = self._run(planned["plan_id"], list(true_paths.values()), deadline)
+        self.drop_queued()
         return result
 
     def _run(self, plan_id: str, true_paths: list, deadline: float) -> dict:

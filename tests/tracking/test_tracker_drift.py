@@ -60,3 +60,26 @@ def test_tips_say_which_reference_they_are_corrected_to():
     pointer = np.array(scenario.markers_true_mm[0])
     reference = np.array(taken[0].markers_mocap_mm)
     assert np.linalg.norm(reference[:, None, :] - pointer[None], axis=2).min() > 50  # no pointer marker in it
+
+
+def test_a_fixture_out_of_sight_is_reported_and_the_last_correction_holds():
+    scenario = scenarios.make_scenario("dwell", 5)
+    tracker = Tracker(TrackerSettings())
+    fixture = scenario.world.other_markers_mm
+    states, shifts = [], []
+    for k in range(400):
+        sim = scenario.frame_at(k)
+        if sim.dropped:
+            continue
+        markers = sim.markers_mm + (STEP_MM if k >= 200 else 0.0)
+        if k >= 300:  # someone stands between the bar and the fixture
+            near = np.linalg.norm(markers[:, None] - fixture[None], axis=2).min(axis=1) < 5
+            markers = markers[~near]
+        message = tracker.on_frame({"frame": k, "mocap_timestamp_s": sim.time_s, "receive_time_ns": k,
+                                    "markers_mm": pack_vec3(markers), "rigid_bodies": []}, lambda m: None)
+        states.append((k, tracker.drift_status()["state"]))
+        if message is not None and k >= 300:
+            shifts.append(message["fixture_shift_mm"])
+    assert {s for k, s in states if 150 <= k < 355} == {"referenced"}
+    assert {s for k, s in states if k >= 365} == {"fixture_not_seen"}
+    assert np.allclose(shifts, shifts[0]) and np.allclose(shifts[0], STEP_MM, atol=0.03)

@@ -182,7 +182,7 @@ TRACKER_STATUS = Schema(
         Field("rejected", "dict", "{reason: count} of frames where the model did not fit"),
         Field("rate_hz", "float", "tip poses per second over the last second"),
         Field("drift_check", "dict", "{state: off | taking_reference | referenced | fixture_not_seen, reference_id, "
-              "taken_time_ns, reference_markers, markers_seen, shift_mm, steps} (docs/tracking.md)", required=False),
+              "taken_time_ns, reference_markers, markers_seen, frames_without_fixture, shift_mm, steps} (docs/tracking.md)", required=False),
     ),
 )
 

@@ -145,6 +145,7 @@ class DriftCheck:
         self.step_frames, self.step_mm, self.min_markers = step_frames, step_mm, min_markers
         self.steps = 0  # how often the bar stepped
         self.markers_found = 0  # fixture markers found in the last frame
+        self.frames_without_fixture = 0  # frames in a row with too few of them
         self.offset_mm: list[float] | None = None  # the correction in force (None: no reference yet)
         self._gathered: list[list] = []
         self._restart([])
@@ -160,7 +161,7 @@ class DriftCheck:
         this frame completed a new reference (the caller stores it)."""
         if self._retake:
             self._retake = False
-            self.reference, self.offset_mm, self.markers_found = None, None, 0
+            self.reference, self.offset_mm, self.markers_found, self.frames_without_fixture = None, None, 0, 0
             self._gathered.clear()
             self._restart([])
         if self.reference is None:
@@ -178,7 +179,10 @@ class DriftCheck:
                     self._add(offset)
             return True
         offset, self.markers_found = fixture_offset_mm(self.reference, rows, skip, min_markers=self.min_markers)
-        if offset is not None:
+        if offset is None:
+            self.frames_without_fixture += 1
+        else:
+            self.frames_without_fixture = 0
             self._add(offset)
         return False
 
