@@ -447,3 +447,24 @@ def test_a_teach_operator_sees_the_robot_buttons_that_move_it_off(page):
     assert page.is_enabled("#stop-all") and page.is_enabled("#hold-all")   # on every page, for any role
     assert page.get_attribute("#run-disarm", "title") == "not armed"   # the role may; the state does not apply
     shot(page, "09-teach-role")
+
+
+def test_a_teach_operator_retakes_the_fixture_reference_and_the_planner_then_asks_for_a_calibration(page, cell):
+    tab(page, "calibrate")
+    before = bus_command(cell, "calibrator", "history")[0]
+    frame = bus_command(cell, "calibrator", "get", {"id": before["id"]})["frame"]
+    page.wait_for_function("document.querySelector('#drift-check').textContent.startsWith('on: reference ')")
+    assert frame["fixture_reference"] in page.text_content("#drift-check")
+    sim = cell["processes"].start("sim-dwell", "sim", "--scenario", "dwell", "--unicast", "--bind", "127.0.0.1",
+                                  *cell["natnet"])  # the demo's sim has stopped: a new reference needs frames
+    page.click("#drift-retake")
+    page.wait_for_function("document.querySelector('#message').textContent.startsWith('retake the fixture reference')")
+    page.wait_for_function(f"""(() => {{ const t = document.querySelector('#drift-check').textContent;
+        return t.startsWith('on: reference ') && !t.includes('{frame["fixture_reference"]}'); }})()""", timeout=30_000)
+    assert "calibrated against another reference: calibrate again" in page.text_content("#drift-check")
+    assert page.get_attribute("#drift-check", "class") == "acq warning"
+    shot(page, "10-drift-check-retaken")
+    # the frame in force was calibrated in the old view of the bar: recording in the new one is refused
+    reply = request(cell["session"], "test", "planner", "start_demo", {})
+    cell["processes"].stop(sim)
+    assert not reply["ok"] and "calibrate the user frame again" in reply["error"], reply

@@ -77,7 +77,7 @@ export function onLive(ctx, what) {
     showSteps(a);
   }
   if (what === "user_frame" && ctx.page === "calibrate") loadHistory(ctx);
-  if (what === "tracker_status") showDriftCheck(ctx.store.latest.tracker_status.drift_check);
+  if (what === "tracker_status" || what === "user_frame") showDriftCheck(ctx.store.latest);
 }
 
 // The tracker's drift check (docs/tracking.md): the view of the bar every tip is corrected to.
@@ -92,10 +92,19 @@ export function driftCheckText(d) {
     + (d.steps ? `, ${d.steps} step${d.steps > 1 ? "s" : ""}` : "");
 }
 
-function showDriftCheck(d) {
+// The frame in force is in the view of the bar its tips had: another reference since makes it stale.
+export function staleFrame(d, frame) {
+  const calibrated = frame && frame.frame && frame.frame.fixture_reference;
+  return !!(d && d.reference_id && calibrated && calibrated !== d.reference_id);
+}
+
+function showDriftCheck(latest) {
+  const d = (latest.tracker_status || {}).drift_check, stale = staleFrame(d, latest.user_frame);
   const span = document.getElementById("drift-check");
-  span.textContent = driftCheckText(d);
-  span.classList.toggle("warning", !!d && d.state === "fixture_not_seen");
+  span.textContent = driftCheckText(d) + (stale
+    ? ". The user frame in force was calibrated against another reference: calibrate again (the planner will not record until then)."
+    : "");
+  span.classList.toggle("warning", stale || (!!d && d.state === "fixture_not_seen"));
 }
 
 function showSteps(a) {
