@@ -95,7 +95,7 @@ def fixture_offset_mm(reference: FixtureReference, rows: list, skip=(), *, match
     markers of seen - reference, mm; or None when fewer than `min_markers` were found, how many
     were found). A reference marker counts when exactly one row (not in `skip`: the pointer's)
     lies within `match_radius_mm` of it."""
-    # Written out in plain floats: it runs on every frame, on the tip's path (docs/tracking.md)
+    # Written out in plain floats: it runs on every frame, on the tracker's network thread (docs/tracking.md)
     r2 = match_radius_mm * match_radius_mm
     candidates = [row for k, row in enumerate(rows) if k not in skip] if skip else rows
     dx, dy, dz = [], [], []
@@ -187,7 +187,7 @@ class DriftCheck:
         return False
 
     def _add(self, offset: list[float]) -> None:
-        # running sums of both windows: this runs on every frame, on the tip's path
+        # running sums of both windows: this runs on every frame
         short, long, total, recent_total = self._short, self._long, self._sum, self._short_sum
         for window, sums, size in ((short, recent_total, self.step_frames), (long, total, self.average_frames)):
             window.append(offset)
