@@ -39,7 +39,11 @@ def test_calibrate_teach_plan_and_weld_an_s_seam(processes, bus_session, router_
         processes.start("sim", "sim", "--scenario", "demo", "--speed", "2", "--unicast", "--publish-truth",
                         "--bind", "127.0.0.1", *natnet)
         result = pilot.cycle(timeout_s=150)
+        # what the simulated operator did while the cycle planned and ran (120 truths a second) is
+        # dropped: a next cycle would replay those strokes at once (pbdcell autopilot --cycles 2)
+        left = pilot._events.qsize()
     print(result)
+    assert left < 10, left
 
     calibration, plan, run = result["calibration"], result["plan"], result["run"]
     assert calibration["origin_error_mm"] < 0.2 and calibration["x_axis_error_deg"] < 0.05, calibration
