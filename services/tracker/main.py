@@ -21,12 +21,13 @@ from collections import Counter
 from pathlib import Path
 from typing import Annotated, Callable, Literal
 
+import numpy as np
 from pydantic import Field
 
 from pbdcell.bus.config import (ConfigError, NonNegativeInt, ServiceSettings, Text, add_setting_flags,
                                 load_bus_config, settings_from_args)
 from pbdcell.bus.contract import TIP_POSE, TOPICS, TRACKER_STATUS
-from pbdcell.bus.packed import unpack_vec3
+from pbdcell.bus.packed import unpack_int32, unpack_vec3
 from pbdcell.bus.recent import RecentWindow
 from pbdcell.bus.service import running
 from pbdcell.errors import PbdError
@@ -73,7 +74,7 @@ class Tracker:
         self.frames += 1
         markers = unpack_vec3(frame["markers_mm"])  # an (N, 3) view of the frame's packed markers
         if self.settings.method == "rigid_body":
-            pose, pointer_rows = self._rigid_body_pose(frame), ()
+            pose, pointer_rows = self._rigid_body_pose(frame), self._rigid_body_rows(frame)
         else:
             pose, pointer_rows = self._marker_pose(markers)
         drift = self.drift
@@ -122,6 +123,14 @@ class Tracker:
             return None, result.marker_indices
         pose = result.tip_mm, quat_xyzw_from_matrix(result.R_mocap_from_pointer), result.residual_rms_mm, result.quality
         return pose, result.marker_indices
+
+    def _rigid_body_rows(self, frame: dict) -> tuple:
+        """The rows of the pointer's own markers, by Motive's labels (model id << 16 | marker): the
+        drift check must never take a pointer put down for a second as the fixture."""
+        if self.drift is None:
+            return ()
+        ids = unpack_int32(frame["marker_ids"])
+        return tuple(np.flatnonzero((ids >> 16) == self.settings.rigid_body_id).tolist())
 
     def _rigid_body_pose(self, frame: dict):
         body = next((b for b in frame["rigid_bodies"] if b["id"] == self.settings.rigid_body_id), None)

@@ -83,3 +83,29 @@ def test_a_fixture_out_of_sight_is_reported_and_the_last_correction_holds():
     assert {s for k, s in states if 150 <= k < 355} == {"referenced"}
     assert {s for k, s in states if k >= 365} == {"fixture_not_seen"}
     assert np.allclose(shifts, shifts[0]) and np.allclose(shifts[0], STEP_MM, atol=0.03)
+
+
+def test_with_motives_rigid_body_the_pointers_labelled_markers_never_join_the_fixture():
+    """Method rigid_body: the pointer's rows are the markers Motive labels with its rigid body; a
+    pointer lying still while the reference is taken stays out of it. Through the codec, as
+    capture publishes frames."""
+    from pbdcell import natnet
+    from pbdcell.mocap import mocap_frame_message
+    from pbdcell.natnet.versions import NEWEST_KNOWN
+    from pbdcell.simulation import playback
+
+    tracker = Tracker(TrackerSettings(method="rigid_body"))
+    tips = []
+    for number, (frame, _step) in enumerate(playback.frames("dwell", rate_hz=120.0, seed=2)):
+        if number == 300:
+            break
+        if frame is None:
+            continue
+        decoded = natnet.decode(natnet.encode(frame, NEWEST_KNOWN), NEWEST_KNOWN, arrays=True)
+        message = mocap_frame_message(decoded, seq=number, source="sim", receive_time_ns=number)
+        tracker.on_frame(message, tips.append)
+    reference = np.array(tracker.drift.reference.markers_mocap_mm)
+    world = scenarios.make_scenario("dwell", 2).world
+    assert len(reference) == len(world.other_markers_mm)
+    assert np.linalg.norm(reference[:, None] - world.other_markers_mm[None], axis=2).min(axis=1).max() < 1.0
+    assert tips[-1]["fixture_reference"] == tracker.drift.reference.reference_id
