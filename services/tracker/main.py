@@ -68,22 +68,31 @@ class Tracker:
         self._published = RecentWindow(1.0)
         self.drift = DriftCheck(reference) if settings.drift_check else None
         self._on_reference = on_reference
-        self._unobserved = None  # the last frame's markers, for the drift check once its tip is out
 
-    def tip_message(self, frame: dict) -> dict | None:
+    def on_frame(self, frame: dict, send: Callable[[dict], None]) -> dict | None:
+        """One frame: its tip sent (if the pointer fits), then its markers into the drift check. The
+        correction is an average over seconds, so the frame's own part in it can wait until its tip
+        is out, and the drift check's cost stays off the tip's path."""
         self.frames += 1
         markers = unpack_vec3(frame["markers_mm"])  # an (N, 3) view of the frame's packed markers
         if self.settings.method == "rigid_body":
-            pose, pointer_rows = self._rigid_body_pose(frame), self._rigid_body_rows(frame)
+            pose, pointer_rows = self._rigid_body_pose(frame), None  # its rows are only the drift check's
         else:
             pose, pointer_rows = self._marker_pose(markers)
+        message = None if pose is None else self._tip_message(frame, pose)
+        if message is not None:
+            send(message)
         drift = self.drift
         if drift is not None:
-            self._unobserved = (markers, pointer_rows, frame["receive_time_ns"])
-        if pose is None:
-            return None
+            rows = self._rigid_body_rows(frame) if pointer_rows is None else pointer_rows
+            if drift.observe(markers.tolist(), rows, frame["receive_time_ns"]) and self._on_reference is not None:
+                self._on_reference(drift.reference)
+        return message
+
+    def _tip_message(self, frame: dict, pose) -> dict:
         tip, orientation, residual, quality = pose
         corrected = {}
+        drift = self.drift
         if drift is not None and drift.offset_mm is not None:
             offset = drift.offset_mm
             tip = [tip[0] - offset[0], tip[1] - offset[1], tip[2] - offset[2]]
@@ -95,25 +104,6 @@ class Tracker:
         self.seq += 1
         self._published.add()
         return message
-
-    def on_frame(self, frame: dict, send: Callable[[dict], None]) -> dict | None:
-        """One frame: its tip (if the pointer fits) sent, then its fixture markers observed."""
-        message = self.tip_message(frame)
-        if message is not None:
-            send(message)
-        self.observe_fixture()
-        return message
-
-    def observe_fixture(self) -> None:
-        """The last frame's fixture markers into the drift check, after its tip was sent: the
-        correction is an average over seconds, so the frame's own part in it can wait a frame,
-        and its cost stays off the tip's path."""
-        if self._unobserved is None:
-            return
-        markers, pointer_rows, time_ns = self._unobserved
-        self._unobserved = None
-        if self.drift.observe(markers.tolist(), pointer_rows, time_ns) and self._on_reference is not None:
-            self._on_reference(self.drift.reference)
 
     def _marker_pose(self, markers):
         """(pose or None, the pointer's rows); track_fit answers in plain lists, what the message carries."""
@@ -127,8 +117,6 @@ class Tracker:
     def _rigid_body_rows(self, frame: dict) -> tuple:
         """The rows of the pointer's own markers, by Motive's labels (model id << 16 | marker): the
         drift check must never take a pointer put down for a second as the fixture."""
-        if self.drift is None:
-            return ()
         ids = unpack_int32(frame["marker_ids"])
         return tuple(np.flatnonzero((ids >> 16) == self.settings.rigid_body_id).tolist())
 
@@ -190,14 +178,14 @@ def main(argv: list[str]) -> int:
         return 2
     reference_path = Path(settings.fixture_reference_path)
     reference, unusable = load_reference(reference_path) if settings.drift_check else (None, None)
-    stored: list[str] = []  # what became of the last new reference, for the log (written off the frame path)
+    stored: list[tuple[bool, str]] = []  # (stored?, what) of each new reference, logged off the frame path
 
     def on_reference(new: FixtureReference) -> None:
         try:
             store_reference(reference_path, new)
-            stored.append(f"stored in {reference_path}")
+            stored.append((True, f"stored in {reference_path}"))
         except OSError as error:  # a full disk or a read-only volume: the reference holds until a restart
-            stored.append(f"could not be stored in {reference_path}: {error.strerror or error}")
+            stored.append((False, f"could not be stored in {reference_path}: {error.strerror or error}"))
 
     try:
         tracker = Tracker(settings, reference, on_reference)
@@ -236,8 +224,8 @@ def main(argv: list[str]) -> int:
 
         def report() -> None:
             while stored:
-                outcome = stored.pop(0)
-                (svc.log.info if outcome.startswith("stored") else svc.log.error)("fixture reference taken: " + outcome)
+                ok, outcome = stored.pop(0)
+                (svc.log.info if ok else svc.log.error)("fixture reference taken: " + outcome)
             status.send(tracker.status())
 
         svc.every(1.0, report)
