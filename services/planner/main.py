@@ -55,6 +55,9 @@ class PlannerServiceSettings(ServiceSettings):
         0.1, description="tip samples are committed this often, s")
     tolerance_mm: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = Field(
         0.2, description="default path approximation tolerance, mm")
+    lift_off_mm: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = Field(
+        0.3, description="seam samples this far above the ball's seat are out of the joint and left out of the "
+                         "path, mm; 0 keeps every sample")
     record_edit_mode: bool = Field(False, description="record while Motive plays back a take (Edit mode)")
     max_pending_samples: Annotated[int, Field(ge=1)] = Field(
         72_000, description="samples kept in memory while storage fails (10 min at 120 Hz); beyond, a gap")
@@ -248,7 +251,8 @@ class Recorder:
 
 def planner_settings(defaults: PlannerServiceSettings, args: dict) -> PlannerSettings:
     try:
-        base = PlannerSettings(tolerance_mm=float(args.get("tolerance_mm", defaults.tolerance_mm)))
+        base = PlannerSettings(tolerance_mm=float(args.get("tolerance_mm", defaults.tolerance_mm)),
+                               lift_off_mm=defaults.lift_off_mm or None)
         moves = dataclasses.replace(base.moves, **{k: float(args[k]) for k in MOVE_OVERRIDES if k in args})
         weld = WeldSettings(**{k: args[k] for k in WELD_OVERRIDES if args.get(k) is not None})
         return dataclasses.replace(base, moves=moves, weld=weld, plan_format=int(args.get("plan_format", 3)))

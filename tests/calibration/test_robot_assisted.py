@@ -5,7 +5,7 @@ from scipy.spatial.transform import Rotation
 
 from pbdcell.calibration.errors import CalibrationError
 from pbdcell.calibration.robot_assisted import (
-    corrected_tips, fit_residual_map, fit_transform, lifted_frames, tcp_offset_from_rotation)
+    corrected_tips, fit_residual_map, fit_transform, tcp_offset_from_rotation)
 
 POSES = np.array([[x, y, z] for x in (0.0, 200.0, 400.0) for y in (-400.0, -200.0, 0.0) for z in (0.0, 30.0, 60.0)])
 
@@ -46,12 +46,3 @@ def test_the_residual_map_takes_off_a_smooth_distortion_the_rigid_fit_leaves():
     after = np.linalg.norm((corrected_tips(seen, residual_map) - origin) @ R - inside, axis=1)
     assert rms > 0.1 and after.max() < before.max() / 4
 
-
-def test_lift_offs_are_found_above_the_seat_but_not_the_air_moves():
-    z = np.concatenate([np.full(200, 150.0), np.random.default_rng(3).normal(0, 0.05, 1000), np.full(200, 150.0)])
-    z[700:740] += 1.2  # a lift-off in the channel
-    tips = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
-    lifted = lifted_frames(tips)
-    assert lifted[700:740].all()
-    assert not lifted[:200].any() and not lifted[-200:].any()
-    assert lifted[200:700].mean() < 0.01

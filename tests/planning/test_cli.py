@@ -145,3 +145,16 @@ def test_plan_command_sets_a_seams_weave(tmp_path, demo):
         {"pattern": "sine", "amplitude_mm": 1.5, "frequency_hz": 2.0}
     assert main(["--tip-csv", str(csv_path), "--frame", str(frame_path), "--out", str(out),
                  "--seam", "seam-1:weave=sine"]) == 1
+
+
+def test_plan_command_takes_the_lift_off_threshold_and_zero_keeps_every_sample(tmp_path, demo, capsys):
+    csv_path, frame_path = write_inputs(tmp_path, demo)
+    for value, recorded in (("0.5", 0.5), ("0", None)):
+        out = tmp_path / f"plan-{value}.json"
+        assert main(["--tip-csv", str(csv_path), "--frame", str(frame_path), "--out", str(out),
+                     "--lift-off", value]) == 0
+        assert json.loads(out.read_text())["settings"]["lift_off_mm"] == recorded
+    with pytest.raises(SystemExit) as refused:
+        main(["--tip-csv", str(csv_path), "--frame", str(frame_path), "--out", str(tmp_path / "p.json"),
+              "--lift-off", "-1"])
+    assert refused.value.code == 2 and "lift-off threshold" in capsys.readouterr().err

@@ -75,3 +75,10 @@ def test_a_demonstration_in_another_view_of_the_bar_than_its_frame_is_refused(tm
     planner.on_frame({**FRAME, "frame": dict(FRAME)})  # a frame of uncorrected tips: any tips will do
     planner.on_tip({**tip(4), "fixture_reference": "fixture-2"})
     planner.start_demo({}, "alice")
+
+
+def test_the_service_plans_with_its_lift_off_threshold_and_zero_keeps_every_sample():
+    from pbdcell_planner.main import PlannerServiceSettings, planner_settings
+    assert planner_settings(PlannerServiceSettings(), {}).lift_off_mm == 0.3
+    assert planner_settings(PlannerServiceSettings(lift_off_mm=0.5), {"tolerance_mm": 0.4}).lift_off_mm == 0.5
+    assert planner_settings(PlannerServiceSettings(lift_off_mm=0), {}).lift_off_mm is None

@@ -72,13 +72,3 @@ def corrected_tips(tips_mocap_mm, residual_map: dict) -> np.ndarray:
     user = (tips - residual_map["origin"]) @ residual_map["R"]
     return tips - _quadratic_terms(user, residual_map["centre"], residual_map["scale"]) @ residual_map["coefficients"]
 
-
-def lifted_frames(tips_user_mm, *, seat_band_mm: float = 5.0, lift_mm: float = 0.3) -> np.ndarray:
-    """Mask of demonstration frames where the ball has left a horizontal channel: above the seat
-    (the median height of the frames near the lowest ones) by more than `lift_mm`, but still
-    within `seat_band_mm` of it (higher up it is in the air between seams, not a lift-off)."""
-    z = np.asarray(tips_user_mm, dtype=float)[:, 2]
-    low = np.percentile(z, 5)
-    near = z < low + seat_band_mm
-    seat = np.median(z[near])
-    return near & (z > seat + lift_mm)

@@ -146,14 +146,24 @@ def _option(name: str):
     return parse
 
 
-def _tolerance(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and 0 < value <= 100):
-        raise argparse.ArgumentTypeError(f"the tolerance must be a number in (0, 100] mm, got {text!r}")
-    return value
+def _millimetres(what: str, smallest: float, *, smallest_allowed: bool):
+    """An argparse type: a finite number of mm from `smallest` (included or not) to 100."""
+    interval = f"[{smallest:g}, 100]" if smallest_allowed else f"({smallest:g}, 100]"
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and (value >= smallest if smallest_allowed else value > smallest) and value <= 100):
+            raise argparse.ArgumentTypeError(f"{what} must be a number in {interval} mm, got {text!r}")
+        return value
+    parse.__name__ = what
+    return parse
+
+
+_tolerance = _millimetres("the tolerance", 0, smallest_allowed=False)
+_lift_off = _millimetres("the lift-off threshold", 0, smallest_allowed=True)
 
 
 def _demonstration_id(text: str) -> str:
@@ -176,6 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--work-angle", type=_option("work_angle_deg"), help=f"deg ({WORK_ANGLE_DEG:g}: square to the plate)")
     parser.add_argument("--travel-angle", type=_option("travel_angle_deg"), help=f"deg, positive = push ({TRAVEL_ANGLE_DEG:g})")
     parser.add_argument("--lines-only", action="store_true", help="no circular moves")
+    parser.add_argument("--lift-off", type=_lift_off, default=0.3,
+                        help="mm: seam samples this far above the ball's seat are out of the joint and left out of "
+                             "the path (0.3); 0 keeps every sample")
     parser.add_argument("--joint", choices=JOINT_TYPES, help="joint type of every seam (butt)")
     parser.add_argument("--side", choices=SIDES, help="side of travel the wall is on (fillet, lap, corner); "
                                                       "default: from the demonstration")
@@ -223,7 +236,7 @@ def _settings(args: argparse.Namespace) -> PlannerSettings:
                                             ("angles", args.angles), ("joint_angle_deg", args.joint_angle))
             if value is not None}
     settings = PlannerSettings(tolerance_mm=args.tolerance, arcs=not args.lines_only, plan_format=args.plan_format,
-                               weld=WeldSettings(**weld, seams=_per_seam(args.seam)))
+                               lift_off_mm=args.lift_off or None, weld=WeldSettings(**weld, seams=_per_seam(args.seam)))
     overrides = {name: value for name, value in (("weld_speed_mm_s", args.weld_speed),
                                                  ("safe_height_mm", args.safe_height),
                                                  ("work_angle_deg", args.work_angle),

@@ -13,6 +13,7 @@ import numpy as np
 
 from pbdcell.errors import PbdError
 from pbdcell.planning.fitting import fit_lines_and_arcs, max_deviation
+from pbdcell.planning.lift_off import smoothed_without_lift_offs
 from pbdcell.planning.plan_moves import MoveSettings, SeamFit, plan_moves
 from pbdcell.planning.plan_schema import PLAN_FORMAT_VERSION, PLAN_SCHEMA_ID
 from pbdcell.planning.plan_schema_v2 import PLAN_V2_FORMAT_VERSION, PLAN_V2_SCHEMA_ID
@@ -42,6 +43,9 @@ class PlannerSettings:
     noise_margin_sigmas: float = 3.0     # share of the tolerance kept for the smoothed path's own error
     arcs: bool = True                    # False: lines only
     max_arc_sweep_deg: float = 240.0
+    # Seam samples this far above the ball's seat are out of the joint and left out of the
+    # path (planning.lift_off); None keeps every sample (as the published method does).
+    lift_off_mm: float | None = 0.3
     moves: MoveSettings = field(default_factory=MoveSettings)
     segmentation: SegmentationRules = field(default_factory=SegmentationRules)
     weld: WeldSettings = field(default_factory=WeldSettings)   # joints, sides, angles, schedules (format 2)
@@ -56,6 +60,9 @@ class PlannerSettings:
             raise DemonstrationError(f"the tolerance must be a number in (0, 100] mm, got {self.tolerance_mm!r} mm")
         if not 0 < self.smoothing_window_s <= 60:
             raise DemonstrationError(f"smoothing_window_s must be positive, got {self.smoothing_window_s!r}")
+        if self.lift_off_mm is not None and not 0 < self.lift_off_mm <= 100:
+            raise DemonstrationError(f"lift_off_mm must be in (0, 100] mm or None (keep every sample), "
+                                     f"got {self.lift_off_mm!r}")
 
 
 def _check_demonstration(t_s, p_mm) -> tuple[np.ndarray, np.ndarray]:
@@ -123,8 +130,8 @@ def smoothed_seams(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation,
     track = resample_uniform(t, p_user, rules.max_gap_s)
     segmentation = segment_track(track, rules, commands)
     warnings = list(segmentation.warnings)
-    sigma_smoothed = float(np.linalg.norm(noise_sigma_mm(track))) * smoothing_gain(settings.smoothing_window_s,
-                                                                                   track.dt_s)
+    noise = noise_sigma_mm(track)
+    sigma_smoothed = float(np.linalg.norm(noise)) * smoothing_gain(settings.smoothing_window_s, track.dt_s)
     fit_tolerance = _fit_tolerance(settings, sigma_smoothed, warnings)
 
     spans, paths = [], []
@@ -134,8 +141,13 @@ def smoothed_seams(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation,
         context = span.context_s or (span.t_start_s, span.t_end_s)
         part = track.between(*context)
         inside = (part.t_s >= span.t_start_s) & (part.t_s <= span.t_end_s) & (part.run >= 0)
-        smooth = smoothed_positions(part, settings.smoothing_window_s,
-                                    preserve_corners=settings.preserve_corners)[inside]
+        if settings.lift_off_mm is None:
+            smooth = smoothed_positions(part, settings.smoothing_window_s, preserve_corners=settings.preserve_corners)
+        else:
+            smooth = smoothed_without_lift_offs(part, inside, settings.lift_off_mm, noise, settings.smoothing_window_s,
+                                                settings.preserve_corners,
+                                                f"the seam at t={span.t_start_s:.2f}..{span.t_end_s:.2f} s", warnings)
+        smooth = smooth[inside]
         if len(smooth) and span.start_mm is not None:
             smooth = attach_ends(smooth, span.start_mm, span.end_mm, 2.0 * fit_tolerance)
         elif len(smooth):

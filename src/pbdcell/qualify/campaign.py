@@ -213,8 +213,11 @@ def executed_pen_trace(plan: dict, step_s: float, profile=None, run_seed: int = 
 
 
 def _variants(campaign: Campaign) -> dict[str, PlannerSettings]:
-    return {"arcs": PlannerSettings(tolerance_mm=campaign.tolerance_mm),
-            "chords": PlannerSettings(tolerance_mm=campaign.tolerance_mm, arcs=False)}
+    """The published procedure's planning: every sample of a seam in its path (the published planner
+    has no notion of the ball leaving the joint; pbdcell's planner leaves those samples out by
+    default, one of pbdcell's methods in `improved`)."""
+    return {"arcs": PlannerSettings(tolerance_mm=campaign.tolerance_mm, lift_off_mm=None),
+            "chords": PlannerSettings(tolerance_mm=campaign.tolerance_mm, arcs=False, lift_off_mm=None)}
 
 
 @dataclass(frozen=True)

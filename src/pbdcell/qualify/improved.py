@@ -12,6 +12,7 @@ force, lift-off) and the bar's drift between acquisitions. Three methods attack 
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Callable
 
 import numpy as np
@@ -19,7 +20,7 @@ import numpy as np
 from pbdcell.calibration import fit_user_frame
 from pbdcell.calibration.contact import fit_user_frame_seated
 from pbdcell.calibration.robot_assisted import (
-    corrected_tips, fit_residual_map, fit_transform, lifted_frames, tcp_offset_from_rotation)
+    corrected_tips, fit_residual_map, fit_transform, tcp_offset_from_rotation)
 from pbdcell.planning import PlannerSettings, plan_demonstration
 from pbdcell.simulation.realcell import cell_world, mocap
 from pbdcell.simulation.realcell.measure import robot_held_tips_mm
@@ -90,7 +91,7 @@ WORK_POSES_USER_MM = np.array([[x, y, z] for x in (40.0, 200.0, 360.0, 520.0) fo
                                for z in (-57.0, 3.0)])  # around the benchmark plate, two heights
 TCP_CHECK_HEADINGS_RAD = np.radians([0.0, 90.0, 180.0, 270.0])
 DEMO_METHODS = ("pbdcell frame (3 strokes, seated, drift)", "+ robot-assisted transform", "+ TCP check",
-                "+ residual map of the parked poses", "+ lift-off frames dropped")
+                "+ residual map of the parked poses", "+ lift-offs left out (the planner's default)")
 
 
 def robot_assisted(campaign: Campaign, provisional_frame) -> dict:
@@ -123,7 +124,8 @@ def improved_demonstrations(campaign: Campaign, frames: list, fixture_reference_
                             count: int, progress: Callable[[str], None] | None = None) -> dict:
     """Form error of the S seam by pbdcell's methods, each added to the previous (method -> execution section)."""
     profile = campaign.profile
-    settings = PlannerSettings(tolerance_mm=campaign.tolerance_mm)
+    planner = PlannerSettings(tolerance_mm=campaign.tolerance_mm)  # the planner as the cell runs it
+    every_sample = replace(planner, lift_off_mm=None)
     runs = {name: [] for name in DEMO_METHODS}
     reference = None
     for d in range(count):
@@ -139,13 +141,9 @@ def improved_demonstrations(campaign: Campaign, frames: list, fixture_reference_
         variants[DEMO_METHODS[3]] = variants[DEMO_METHODS[4]] = variants[DEMO_METHODS[2]]
         for name, ((origin, R), fixture_reference, tcp) in variants.items():
             shifted = tip - fixture_shift_mm(scenario.other_markers_mm, fixture_reference)
-            times = t
             if name in DEMO_METHODS[3:]:
                 shifted = corrected_tips(shifted, session["corrected"]["residual_map"])
-            if name == DEMO_METHODS[4]:
-                keep = ~lifted_frames((shifted - origin) @ R)
-                times, shifted = t[keep], shifted[keep]
-            plan = plan_demonstration(times, shifted, origin, R, settings)
+            plan = plan_demonstration(t, shifted, origin, R, planner if name == DEMO_METHODS[4] else every_sample)
             trace = executed_pen_trace(plan, campaign.trace_step_s, profile, seed, tcp_correction_mm=tcp)
             if len(trace):
                 runs[name].append(sheet_trace(campaign, sheet, trace))  # read the same way as the published runs

@@ -125,7 +125,9 @@ def _approximation(demonstrations: list[dict]) -> tuple[dict | None, list[np.nda
         frame = plan["user_frame"]
         tolerance = plan["tolerance_mm"]
         settings = PlannerSettings(tolerance_mm=plan["tolerance_mm"], arcs=plan["settings"].get("arcs", True),
-                                   smoothing_window_s=plan["settings"].get("smoothing_window_s", 0.5))
+                                   smoothing_window_s=plan["settings"].get("smoothing_window_s", 0.5),
+                                   # plans made before the planner left lift-offs out kept every sample
+                                   lift_off_mm=plan["settings"].get("lift_off_mm"))
         smoothed = smoothed_seams(demo["t_s"], demo["tip_mocap_mm"], frame["origin_mocap_mm"],
                                   frame["R_mocap_from_user"], settings)
         programmed = planned_seam_paths(plan)
