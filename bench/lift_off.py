@@ -1,12 +1,12 @@
 """The planner's lift-off rule on the simulated paper cell: every seam sample kept (the published
-planner's way) against lift-offs left out (pbdcell's default, planning.lift_off), side by side.
+planner's way) against lift-offs bridged (pbdcell's default, planning.lift_off), side by side.
 
 The same S-seam demonstrations of the report's campaign (seed 1, cell 0), each planned twice and
 executed by the robot model with a felt pen, the sheet scanned, read in the cell's frame; in two
 frames: the true one (what the lift-offs alone do) and pbdcell's whole chain of the report
 (robot-assisted transform, TCP check, residual map of the parked poses, fixture drift check).
 Prints median / IQR / max of the form error, the seams found, the planner's lift-off warnings and
-the ratios kept / left out; asserts nothing.
+the ratios kept / bridged; asserts nothing.
 Run: .venv/bin/python bench/lift_off.py [demonstrations (12)] [cell seed (0) ...]
 """
 import sys
@@ -21,7 +21,7 @@ from pbdcell.qualify.campaign import (Campaign, demonstration_seed, executed_pen
 from pbdcell.qualify.improved import fixture_shift_mm, improved_calibrations, robot_assisted
 from pbdcell.simulation.realcell import cell_world
 
-KEPT, LEFT_OUT = "every sample kept", "lift-offs left out"
+KEPT, BRIDGED = "every sample kept", "lift-offs bridged"
 
 
 def main(count: int, cell_seed: int = 0) -> None:
@@ -31,7 +31,7 @@ def main(count: int, cell_seed: int = 0) -> None:
     _, extra = improved_calibrations(campaign)
     session = robot_assisted(campaign, extra["frames"][0])
     settings = {KEPT: PlannerSettings(tolerance_mm=campaign.tolerance_mm, lift_off_mm=None),
-                LEFT_OUT: PlannerSettings(tolerance_mm=campaign.tolerance_mm)}
+                BRIDGED: PlannerSettings(tolerance_mm=campaign.tolerance_mm)}
     chains = {"true frame": lambda tip, scenario: (tip, (world.user_origin_mm, world.R_mocap_from_user), np.zeros(3)),
               "pbdcell's chain": lambda tip, scenario: (
                   corrected_tips(tip - fixture_shift_mm(scenario.other_markers_mm, session["fixture_reference_mm"]),
@@ -61,8 +61,8 @@ def main(count: int, cell_seed: int = 0) -> None:
             q1, median, q3 = np.percentile(pooled, [25, 50, 75])
             figures[name] = np.array([median, q3 - q1, pooled.max()])
             print(f"{chain:16s} {name:20s} {len(runs):5d} {median:7.3f} {q3 - q1:6.3f} {pooled.max():6.3f}")
-        ratio = figures[KEPT] / figures[LEFT_OUT]
-        print(f"{chain:16s} {'kept / left out':20s} {'':5s} " + " ".join(f"{r:6.2f}x" for r in ratio))
+        ratio = figures[KEPT] / figures[BRIDGED]
+        print(f"{chain:16s} {'kept / bridged':20s} {'':5s} " + " ".join(f"{r:6.2f}x" for r in ratio))
     print("planner warnings about the ball out of the joint: " + ", ".join(f"{k}: {v}" for k, v in warnings.items()))
 
 

@@ -56,8 +56,8 @@ class PlannerServiceSettings(ServiceSettings):
     tolerance_mm: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = Field(
         0.2, description="default path approximation tolerance, mm")
     lift_off_mm: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = Field(
-        0.3, description="seam samples this far above the ball's seat are out of the joint and left out of the "
-                         "path, mm; 0 keeps every sample")
+        0.3, description="seam samples this far above the ball's seat are out of the joint: the path bridges "
+                         "them (docs/planning.md, section 3a), mm; 0 keeps every sample")
     record_edit_mode: bool = Field(False, description="record while Motive plays back a take (Edit mode)")
     max_pending_samples: Annotated[int, Field(ge=1)] = Field(
         72_000, description="samples kept in memory while storage fails (10 min at 120 Hz); beyond, a gap")

@@ -187,8 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--travel-angle", type=_option("travel_angle_deg"), help=f"deg, positive = push ({TRAVEL_ANGLE_DEG:g})")
     parser.add_argument("--lines-only", action="store_true", help="no circular moves")
     parser.add_argument("--lift-off", type=_lift_off, default=0.3,
-                        help="mm: seam samples this far above the ball's seat are out of the joint and left out of "
-                             "the path (0.3); 0 keeps every sample")
+                        help="mm: seam samples this far above the ball's seat are out of the joint, and the path "
+                             "bridges them (0.3); 0 keeps every sample")
     parser.add_argument("--joint", choices=JOINT_TYPES, help="joint type of every seam (butt)")
     parser.add_argument("--side", choices=SIDES, help="side of travel the wall is on (fillet, lap, corner); "
                                                       "default: from the demonstration")

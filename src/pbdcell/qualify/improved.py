@@ -91,7 +91,7 @@ WORK_POSES_USER_MM = np.array([[x, y, z] for x in (40.0, 200.0, 360.0, 520.0) fo
                                for z in (-57.0, 3.0)])  # around the benchmark plate, two heights
 TCP_CHECK_HEADINGS_RAD = np.radians([0.0, 90.0, 180.0, 270.0])
 DEMO_METHODS = ("pbdcell frame (3 strokes, seated, drift)", "+ robot-assisted transform", "+ TCP check",
-                "+ residual map of the parked poses", "+ lift-offs left out (the planner's default)")
+                "+ residual map of the parked poses", "+ lift-offs bridged (the planner's default)")
 
 
 def robot_assisted(campaign: Campaign, provisional_frame) -> dict:
