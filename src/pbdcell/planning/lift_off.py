@@ -37,9 +37,11 @@ HEIGHT_WINDOW_S = 0.1
 # Never closer to the seat than this many sigmas of the tip's white noise in height: a
 # noisy bar must not lose seated samples.
 NOISE_SIGMAS = 4.0
-# A stretch ends where the averaged height is back within this many sigmas of the seat (and
-# this close to it: noiseless heights need a floor).
-SHOULDER_SIGMAS, SHOULDER_MIN_MM = 2.0, 0.05
+# A stretch ends where the averaged height is back within half the threshold of the seat
+# (and never closer than this many sigmas of its noise, or this close: noiseless heights need
+# a floor). Lower, a mild wander of a tenth of a millimetre joins a burst into a second-long
+# stretch, whose bridge is worse than the samples it replaces.
+SHOULDER_SHARE, SHOULDER_SIGMAS, SHOULDER_MIN_MM = 0.5, 2.0, 0.05
 
 
 def lifted_samples(z_mm: np.ndarray, measured: np.ndarray, dt_s: float, lift_off_mm: float,
@@ -63,11 +65,11 @@ def lifted_samples(z_mm: np.ndarray, measured: np.ndarray, dt_s: float, lift_off
     noise = noise_sigma_z_mm / np.sqrt(averaged)
     threshold = max(lift_off_mm, NOISE_SIGMAS * noise)
     # A stretch out of the joint runs from where the ball starts to rise to where it is back:
-    # all of it above the seat by more than the noise, some of it by the threshold. Its
-    # shoulders are off the seam too (across it by as much as they are up), and a bridge
-    # leaving from them would carry their offset and slope into the gap; the running mean
-    # spreads each edge by half its window, so that much more goes too.
-    rising, _ = label(excess > max(SHOULDER_SIGMAS * noise, SHOULDER_MIN_MM))
+    # all of it above the seat by half the threshold, some of it by the whole. Its shoulders
+    # are off the seam too (across it by as much as they are up), and a bridge leaving from
+    # them would carry their offset and slope into the gap; the running mean spreads each
+    # edge by half its window, so that much more goes too.
+    rising, _ = label(excess > max(SHOULDER_SHARE * threshold, SHOULDER_SIGMAS * noise, SHOULDER_MIN_MM))
     out = np.unique(rising[excess > threshold])
     shoulders = binary_dilation(np.isin(rising, out[out > 0]), iterations=averaged // 2 + 1) if out.any() else 0
     lifted[use] = shoulders
@@ -135,27 +137,36 @@ def _clean_run(clean: np.ndarray, start: int, step: int) -> int:
 
 
 # A ball lifted by h out of a joint whose flanks are at most 45 deg from the vertical is at most
-# h across it; more than that, plus the noise, and the bridge is not the seam (a corner inside
-# the stretch, say).
-ACROSS_PER_HEIGHT = 1.0
+# h across it, and often less (straight up: nothing). Half of h is what the check allows: set on
+# the simulated paper cell (the S seam on cells 0-5 draws no refusal) and a square corner under
+# a lift-off (refused); an estimate, as the lift-off model is.
+ACROSS_PER_HEIGHT = 0.5
 IMPLAUSIBLE_SHARE = 0.25
+# A cubic across a stretch of a smooth seam stays within about a per cent of the stretch's
+# length of it (the S seam's arcs, traced at up to 80 mm/s); one across a corner misses it by
+# a tenth or more.
+BRIDGE_SHARE = 0.03
 
 
 def implausible(raw_mm: np.ndarray, bridged_mm: np.ndarray, lifted: np.ndarray, measured: np.ndarray,
                 margin_mm: float) -> np.ndarray:
     """(M,) bool: the stretches of `lifted` whose bridge passes farther across from their measured
-    samples (the grid's positions, `raw_mm`) than those are above it, times ACROSS_PER_HEIGHT, plus
-    `margin_mm`: at a quarter of them or more (a single noisy sample proves nothing, a corner
-    the bridge cuts puts a whole part of the stretch off it)."""
+    samples (the grid's positions, `raw_mm`) than those are above it, times ACROSS_PER_HEIGHT,
+    plus `margin_mm` and BRIDGE_SHARE of the stretch's chord: at a quarter of them or more (a
+    single noisy sample proves nothing; a corner the bridge cuts puts a whole part of the
+    stretch off it)."""
     up = raw_mm[:, 2] - bridged_mm[:, 2]
     across = np.linalg.norm(raw_mm[:, :2] - bridged_mm[:, :2], axis=1)
-    with np.errstate(invalid="ignore"):
-        off = lifted & measured & (across > ACROSS_PER_HEIGHT * np.maximum(up, 0.0) + margin_mm)
     wrong = np.zeros(len(lifted), dtype=bool)
     runs, _ = label(lifted)
     for stretch in find_objects(runs):
+        first, stop = stretch[0].start, stretch[0].stop
+        ends = bridged_mm[[max(first - 1, 0), min(stop, len(lifted) - 1)]]
+        allowed = margin_mm + BRIDGE_SHARE * float(np.linalg.norm(ends[1, :2] - ends[0, :2]))
         seen = measured[stretch] & lifted[stretch]
-        if seen.any() and off[stretch][seen].mean() >= IMPLAUSIBLE_SHARE:
+        with np.errstate(invalid="ignore"):
+            off = across[stretch] > ACROSS_PER_HEIGHT * np.maximum(up[stretch], 0.0) + allowed
+        if seen.any() and off[seen].mean() >= IMPLAUSIBLE_SHARE:
             wrong[stretch] = lifted[stretch]
     return wrong
 
