@@ -167,7 +167,7 @@ def test_a_lift_off_over_a_corner_keeps_its_samples_rather_than_cut_the_corner()
     truth = SeamPath([Line((0, 0, 0), (80, 0, 0)), Line((80, 0, 0), (80, 80, 0))])
     demo = render(DemoScript(start=(0, 0, 100), seed=5).demonstrate(truth), seed=5)
     corner_s = demo.t_s[np.argmin(np.linalg.norm(demo.tip_user_mm - [80, 0, 0], axis=1))]
-    tip = with_lift_offs(demo, lambda p: np.zeros((len(p), 3)), [(corner_s - 0.35, 0.7, 1.0)])  # straight up
+    tip = with_lift_offs(demo, lambda p: np.zeros((len(p), 3)), [(corner_s - 0.5, 1.0, 1.0)])  # straight up
     plan = plan_demonstration(demo.t_s, tip, demo.origin_mocap_mm, demo.R_mocap_from_user)
     assert any("where the seam turns" in w for w in plan["warnings"]), plan["warnings"]
     programmed = sample_primitives(list(programmed_seams(plan)["seam-1"].elements), 0.05)

@@ -137,10 +137,10 @@ def _clean_run(clean: np.ndarray, start: int, step: int) -> int:
 
 
 # A ball lifted by h out of a joint whose flanks are at most 45 deg from the vertical is at most
-# h across it, and often less (straight up: nothing). Half of h is what the check allows: set on
-# the simulated paper cell (the S seam on cells 0-5 draws no refusal) and a square corner under
-# a lift-off (refused); an estimate, as the lift-off model is.
-ACROSS_PER_HEIGHT = 0.5
+# h across it: a bridge farther across from its lifted samples than that (plus the margins) is
+# not the seam. So a corner is recognised only where the bridge cuts it by more than the ball's
+# height: a lift-off climbing a flank looks just like a smaller cut.
+ACROSS_PER_HEIGHT = 1.0
 IMPLAUSIBLE_SHARE = 0.25
 # A cubic across a stretch of a smooth seam stays within about a per cent of the stretch's
 # length of it (the S seam's arcs, traced at up to 80 mm/s); one across a corner misses it by
