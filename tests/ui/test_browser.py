@@ -153,7 +153,9 @@ def test_calibrate_with_the_guided_edges(page, cell):
     page.wait_for_timeout(300)  # the planner hears about the new frame
     page.click("#demo-start")
     tab(page, "calibrate")
-    page.wait_for_selector("#cal-result-table")
+    # The fit with its uncertainty takes a few seconds on a quiet machine; a loaded one (a CI run
+    # beside other work here) took more than the default 30 s, and every later test of the file failed.
+    page.wait_for_selector("#cal-result-table", timeout=120_000)
     assert "predicted error 1 m away" in page.text_content("#cal-result")
     assert "noise only" in page.text_content("#cal-prediction-note")  # not the whole error of a real cell
     # the tracker's drift check: the view of the bar the frame is in, and the fixture it is measured on
