@@ -45,4 +45,3 @@ def test_the_residual_map_takes_off_a_smooth_distortion_the_rigid_fit_leaves():
     before = np.linalg.norm((seen - origin) @ R - inside, axis=1)
     after = np.linalg.norm((corrected_tips(seen, residual_map) - origin) @ R - inside, axis=1)
     assert rms > 0.1 and after.max() < before.max() / 4
-

@@ -7,7 +7,7 @@ from pbdcell.planning.fitting import sample_primitives
 from pbdcell.planning.lift_off import bridge, implausible, lifted_samples
 from pbdcell.planning.plan_geometry import programmed_seams
 from pbdcell.planning.synthetic import DemoScript, render
-from pbdcell.seams import s_seam, straight_seam
+from pbdcell.seams import Line, SeamPath, s_seam, straight_seam
 
 DT_S = 1 / 120
 
@@ -163,7 +163,6 @@ def test_a_demonstration_without_lift_offs_plans_the_same_either_way():
 
 
 def test_a_lift_off_over_a_corner_keeps_its_samples_rather_than_cut_the_corner():
-    from pbdcell.seams import Line, SeamPath
     truth = SeamPath([Line((0, 0, 0), (80, 0, 0)), Line((80, 0, 0), (80, 80, 0))])
     demo = render(DemoScript(start=(0, 0, 100), seed=5).demonstrate(truth), seed=5)
     corner_s = demo.t_s[np.argmin(np.linalg.norm(demo.tip_user_mm - [80, 0, 0], axis=1))]

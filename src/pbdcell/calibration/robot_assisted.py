@@ -71,4 +71,3 @@ def corrected_tips(tips_mocap_mm, residual_map: dict) -> np.ndarray:
     tips = np.asarray(tips_mocap_mm, dtype=float)
     user = (tips - residual_map["origin"]) @ residual_map["R"]
     return tips - _quadratic_terms(user, residual_map["centre"], residual_map["scale"]) @ residual_map["coefficients"]
-

@@ -8,7 +8,7 @@ towards the flank: on the simulated paper cell these bursts make the form error'
 - *Found by height* (`lifted_samples`): seated, the ball's height follows the work slowly
   (flatness, a slanted seam); a lift-off is a bump above that. The seat is the running median
   height over `SEAT_WINDOW_S`; a stretch is where the height (averaged over 0.1 s) stands
-  above it by more than the noise, and somewhere by more than the threshold.
+  above it by half the threshold, and somewhere by the whole of it.
 - *Bridged* (`bridge`): the stretch's samples are left out of the smoothing, and the smoothed
   path across it is the cubic that leaves the path where the ball rose, with the path's
   direction and speed there, and meets it where the ball is back: the hand kept drawing the
@@ -70,9 +70,9 @@ def lifted_samples(z_mm: np.ndarray, measured: np.ndarray, dt_s: float, lift_off
     # them would carry their offset and slope into the gap; the running mean spreads each
     # edge by half its window, so that much more goes too.
     rising, _ = label(excess > max(SHOULDER_SHARE * threshold, SHOULDER_SIGMAS * noise, SHOULDER_MIN_MM))
-    out = np.unique(rising[excess > threshold])
-    shoulders = binary_dilation(np.isin(rising, out[out > 0]), iterations=averaged // 2 + 1) if out.any() else 0
-    lifted[use] = shoulders
+    up = np.unique(rising[(excess > threshold) & (rising > 0)])
+    if len(up):
+        lifted[use] = binary_dilation(np.isin(rising, up), iterations=averaged // 2 + 1)
     # What a bridge has to span: the lifted samples, the grid points without a measurement
     # next to them, and the few seated-looking samples between two of them (the ball does
     # not seat for a few samples in the middle of a lift-off).
@@ -112,7 +112,8 @@ def bridge(path_mm: np.ndarray, lifted: np.ndarray, slope_samples: int) -> tuple
     for stretch in find_objects(runs):
         first, last = stretch[0].start, stretch[0].stop - 1
         before, after = first - 1, last + 1
-        room = min(_clean_run(clean, before, -1), _clean_run(clean, after, +1))
+        needed = 2 * slope_samples + 1
+        room = min(_clean_run(clean, before, -1, needed), _clean_run(clean, after, +1, needed))
         k = min(slope_samples, (room - 1) // 2)
         if k < 1:
             unbridged[first:last + 1] = True
@@ -127,10 +128,11 @@ def bridge(path_mm: np.ndarray, lifted: np.ndarray, slope_samples: int) -> tuple
     return out, unbridged
 
 
-def _clean_run(clean: np.ndarray, start: int, step: int) -> int:
-    """How many samples from `start` on, going by `step`, are clean (0 when start is off the grid)."""
+def _clean_run(clean: np.ndarray, start: int, step: int, limit: int) -> int:
+    """How many samples from `start` on, going by `step`, are clean, up to `limit` (0 when start is
+    off the grid)."""
     n = 0
-    while 0 <= start < len(clean) and clean[start]:
+    while n < limit and 0 <= start < len(clean) and clean[start]:
         n += 1
         start += step
     return n
@@ -202,8 +204,11 @@ def smoothed_without_lift_offs(part: Track, seam: np.ndarray, lift_off_mm: float
     if share > LIFTED_SHARE_WARNING:
         warnings.append(f"{where}: the ball was out of the joint for {lifted.sum() * part.dt_s:.1f} s, "
                         f"{100 * share:.0f} % of the seam; the path bridges those stretches")
-    smooth = smoothed_positions(replace(part, measured=part.measured & ~lifted), window_s,
-                                preserve_corners=preserve_corners)
+    def smoothed_without(out_of_joint: np.ndarray) -> np.ndarray:
+        return smoothed_positions(replace(part, measured=part.measured & ~out_of_joint), window_s,
+                                  preserve_corners=preserve_corners)
+
+    smooth = smoothed_without(lifted)
     if not lifted.any():
         return smooth
     slope = int(round(BRIDGE_SLOPE_S / part.dt_s))
@@ -217,6 +222,4 @@ def smoothed_without_lift_offs(part: Track, seam: np.ndarray, lift_off_mm: float
     if not wrong.any():
         return bridged
     lifted &= ~wrong
-    smooth = smoothed_positions(replace(part, measured=part.measured & ~lifted), window_s,
-                                preserve_corners=preserve_corners)
-    return bridge(smooth, lifted, slope)[0]
+    return bridge(smoothed_without(lifted), lifted, slope)[0]

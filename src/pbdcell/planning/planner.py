@@ -43,8 +43,8 @@ class PlannerSettings:
     noise_margin_sigmas: float = 3.0     # share of the tolerance kept for the smoothed path's own error
     arcs: bool = True                    # False: lines only
     max_arc_sweep_deg: float = 240.0
-    # Seam samples this far above the ball's seat are out of the joint and left out of the
-    # path (planning.lift_off); None keeps every sample (as the published method does).
+    # Seam samples this far above the ball's seat are out of the joint: the path bridges them
+    # (planning.lift_off); None keeps every sample (as the published method does).
     lift_off_mm: float | None = 0.3
     moves: MoveSettings = field(default_factory=MoveSettings)
     segmentation: SegmentationRules = field(default_factory=SegmentationRules)
