@@ -5,7 +5,7 @@ docs/robot-backends.md; Comau PDL2 is the first): the gateway asks it for the ar
 safety check uses, the plan in the controller's form and the link that runs it.
 
 Commands (pbd/<cell>/robot-gateway/cmd/...): load_plan {plan_id, version?, transport?, dry_run?,
-speed_percent?, step_mode?}, check_plan {plan_id, version?}, declare_clear {clear}, arm, disarm,
+speed_percent?, step_mode?, park_s?}, check_plan {plan_id, version?}, declare_clear {clear}, arm, disarm,
 start, stop, step, set_override {percent}, acknowledge {id}, alarms, status, runs, run_events {id},
 pen_trace {id?}. The plan is fetched from the planner, checked against
 the workspace, the arm's reach (the NS-16's for Comau) and the speed limits (refused with the move and the
@@ -13,7 +13,8 @@ reason), and logged durably with every event of its run. Motion starts only whil
 cell is declared clear and the run is armed; stop, leaving the cell or a lost link halts
 it, and every run needs declaring clear and arming again (the clearance ends with the run).
 Single step releases one move per `step` (socket transport: the resident program's move gate);
-`set_override` changes the speed override live. Alarms and events go to a durable, bounded log
+`set_override` changes the speed override live; `park_s` is single step released by the gateway itself,
+the arm resting park_s seconds at the end of each move (a robot-assisted session measures the tool there). Alarms and events go to a durable, bounded log
 (storage.alarms) published on robot-gateway/alarms; operators acknowledge alarms one by one.
 
 Everything that outlives a process is in the run log (`db_path`): the runs, their events, the
@@ -170,7 +171,8 @@ class Gateway:
         self._runner: threading.Thread | None = None
         self.state = {"state": "idle", "transport": settings.transport, "connected": False, "plan_id": None,
                       "plan_version": None, "run_id": None, "executed": 0, "count": 0, "reason": None,
-                      "step_mode": False, "step_waiting": None, "dry_run": False, "override_percent": 100}
+                      "step_mode": False, "step_waiting": None, "dry_run": False, "override_percent": 100,
+                      "park_s": None}
         self._resume()
 
     def _resume(self) -> None:
@@ -232,9 +234,12 @@ class Gateway:
         plan_id = args.get("plan_id")
         if not plan_id:
             raise PbdError("needs plan_id")
-        reply = self.svc.request("planner", "get_plan", {"id": plan_id, "version": args.get("version")})
+        # A robot-assisted session's parked-pose program is the calibrator's, every other plan the planner's.
+        source, command = (("calibrator", "get_session_plan") if str(plan_id).startswith(SESSION_PREFIX)
+                           else ("planner", "get_plan"))
+        reply = self.svc.request(source, command, {"id": plan_id, "version": args.get("version")})
         if not reply["ok"]:
-            raise PbdError(f"the planner cannot give {plan_id}: {reply['error']}")
+            raise PbdError(f"the {source} cannot give {plan_id}: {reply['error']}")
         stored = reply["result"]
         return stored["plan_id"], stored["plan_version"], stored["plan"]
 
@@ -258,7 +263,8 @@ class Gateway:
         transport = args.get("transport") or self.settings.transport
         if transport not in self.backend.transports:
             raise PbdError(f"transport must be {' or '.join(self.backend.transports)}, not {transport!r}")
-        step_mode = bool(args.get("step_mode", False))
+        park_s = parked_seconds(args.get("park_s"))
+        step_mode = bool(args.get("step_mode", False)) or park_s is not None
         if step_mode and transport not in self.backend.gated_transports:
             raise PbdError(f"single step needs the {' or '.join(self.backend.gated_transports)} transport (the "
                            f"controller's move gate); this load asks for {transport}")
@@ -274,15 +280,18 @@ class Gateway:
         self.interlock.reset()
         self._update(state="loaded", transport=transport, plan_id=plan_id, plan_version=version, run_id=run_id,
                      executed=0, count=len(plan["moves"]), reason=None, step_mode=step_mode, step_waiting=None,
-                     dry_run=options["dry_run"], arc_restarts=[])
+                     dry_run=options["dry_run"], arc_restarts=[], park_s=park_s)
         self._set_clear(self.interlock.cell_clear)  # a clearance declared before loading is this run's
         process = "arc sequence" if self._arc_sequence(plan) else "torch on / off"
-        self.runlog.event(run_id, {"state": "loaded", "operator": operator, "process": process, **options})
-        how = ", ".join(word for word, on in (("single step", step_mode), ("dry run, torch off", options["dry_run"]))
-                        if on)
+        self.runlog.event(run_id, {"state": "loaded", "operator": operator, "process": process, **options,
+                                   "park_s": park_s})
+        how = ", ".join(word for word, on in (("single step", step_mode and park_s is None),
+                                              (f"parked {park_s:g} s at each move", park_s is not None),
+                                              ("dry run, torch off", options["dry_run"])) if on)
         self.note("event", "plan_loaded", f"plan {plan_id} v{version} loaded, {len(plan['moves'])} moves, "
                   f"{process}" + (f" ({how})" if how else ""), operator)
-        return {"run_id": run_id, "moves": len(plan["moves"]), "transport": transport, "process": process, **options}
+        return {"run_id": run_id, "moves": len(plan["moves"]), "transport": transport, "process": process, **options,
+                "park_s": park_s}
 
     def declare_clear(self, args: dict, operator: str | None) -> dict:
         self._set_clear(bool(args.get("clear", True)))
@@ -426,6 +435,8 @@ class Gateway:
         if state not in ("executing", "step_wait"):  # progress is on the bus; the log keeps what matters afterwards
             self.runlog.event(self.state["run_id"], event)
         self._note_run_event(state, event)
+        if state == "step_wait":  # after the state says so: the release checks the move still waits
+            self._release_after_park(int(event.get("seq", 0)))
 
     def _note_run_event(self, state: str | None, event: dict) -> None:
         reason = event.get("reason")
@@ -453,6 +464,28 @@ class Gateway:
             seam = self._seam_of(event.get("seq"))
             self.note("alarm", "arc_restart", f"arc lost on seam {seam!r} (move {event.get('seq')}): the seam was "
                       f"struck again with the overlap (restart {event.get('restarts')} on this seam); check the weld there")
+
+    def _release_after_park(self, seq: int) -> None:
+        """A parked run (load with park_s) releases each move itself once the arm has rested park_s at
+        the move before (a robot-assisted session measures the tool there); the first move at once."""
+        park_s = self.state.get("park_s")
+        if park_s is None:
+            return
+        timer = threading.Timer(0.0 if seq <= 1 else park_s, self._release_parked, args=(seq,))
+        timer.daemon = True
+        timer.start()
+
+    def _release_parked(self, seq: int) -> None:
+        client = self._client
+        # Stop, a disarm or the run's end since the wait began: nothing to release.
+        if client is None or not self._running() or self.state.get("step_waiting") != seq:
+            return
+        if not self.interlock.motion_permitted:
+            return
+        try:
+            client.step()
+        except PbdError as error:
+            self.note("alarm", "park_release", f"the parked run could not release move {seq}: {error}")
 
     def _seam_of(self, seq):
         plan = self._plan
@@ -490,6 +523,19 @@ class Gateway:
     def _log_event(self, what: str, operator: str | None) -> None:
         if self.state["run_id"]:
             self.runlog.event(self.state["run_id"], {"state": what, "operator": operator})
+
+
+PARK_S_MAX = 60.0
+SESSION_PREFIX = "session-"  # the calibrator's session ids (its session.py)
+
+
+def parked_seconds(value) -> float | None:
+    """load_plan's park_s: None (not parked), or seconds in (0, PARK_S_MAX]."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < float(value) <= PARK_S_MAX:
+        raise PbdError(f"park_s must be a number of seconds above 0 and at most {PARK_S_MAX:g}, not {value!r}")
+    return float(value)
 
 
 def refusals_noted(gateway: Gateway, name: str):

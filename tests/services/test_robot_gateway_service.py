@@ -279,6 +279,56 @@ def test_single_step_runs_one_move_per_step_with_the_torch_off_and_the_override_
 FINAL = ("done", "halted", "error")
 
 
+def state_changes(session):
+    """Every robot state the gateway publishes, with its arrival time (the test's clock)."""
+    seen = []
+    subscriber = session.declare_subscriber(TOPICS["robot_state"].key_for("test"), lambda sample: seen.append(
+        (time.monotonic(), ROBOT_STATE.decode(sample.payload.to_bytes()))))
+    return seen, subscriber
+
+
+@pytest.mark.parametrize("controller_kind", ["c5g"])
+def test_a_parked_run_rests_at_each_move_and_releases_the_next_itself(cell, processes, bus_session):
+    gateway = lambda name, args=None: request(bus_session, "test", "robot-gateway", name, args, operator="tester")
+    plan_id = cell["plan"]["plan_id"]
+    for bad in (0, -1, 61, "1", True):
+        refused = gateway("load_plan", {"plan_id": plan_id, "park_s": bad})
+        assert not refused["ok"] and "park_s" in refused["error"], bad
+    assert "socket" in gateway("load_plan", {"plan_id": plan_id, "park_s": 0.3, "transport": "ftp"})["error"]
+    loaded = ok(gateway("load_plan", {"plan_id": plan_id, "park_s": 0.3}))
+    assert loaded["park_s"] == 0.3 and loaded["step_mode"] and loaded["dry_run"]
+    assert robot_state(bus_session)["park_s"] == 0.3
+    seen, subscriber = state_changes(bus_session)
+    ok(gateway("declare_clear", {"clear": True}))
+    ok(gateway("arm"))
+    ok(gateway("start"))                                   # nobody presses Step
+    final = wait_state(bus_session, FINAL)
+    subscriber.undeclare()
+    assert final["state"] == "done" and final["executed"] == final["count"] == loaded["moves"]
+    # Move k rests from the state saying "k executed, k + 1 waiting" until k + 1 executes.
+    for k in range(1, loaded["moves"]):
+        rest = [t for t, s in seen if s["executed"] == k and s.get("step_waiting") == k + 1]
+        moved = [t for t, s in seen if s["executed"] == k + 1]
+        assert rest and moved, k
+        assert moved[0] - rest[0] >= 0.28, (k, moved[0] - rest[0])
+
+
+@pytest.mark.parametrize("controller_kind", ["c5g"])
+def test_stop_during_a_park_ends_the_run_and_nothing_is_released_after_it(cell, processes, bus_session):
+    gateway = lambda name, args=None: request(bus_session, "test", "robot-gateway", name, args, operator="tester")
+    loaded = ok(gateway("load_plan", {"plan_id": cell["plan"]["plan_id"], "park_s": 2.0}))
+    ok(gateway("declare_clear", {"clear": True}))
+    ok(gateway("arm"))
+    ok(gateway("start"))
+    wait_for(bus_session, lambda s: s.get("step_waiting") == 2 or s["state"] in FINAL)
+    ok(gateway("stop"))
+    final = wait_state(bus_session, FINAL)
+    assert final["state"] == "halted" and final["executed"] == 1, final
+    time.sleep(2.5)                                        # the park's timer has run out by now
+    after = robot_state(bus_session)
+    assert after["state"] == "halted" and after["executed"] == 1 and loaded["moves"] > 2
+
+
 def test_alarms_are_logged_acknowledged_by_operators_and_survive_a_restart(processes, bus_session, tmp_path):
     db = tmp_path / "gateway.sqlite"
     gw = processes.start("robot-gateway", "robot-gateway", "--db-path", str(db), "--alarm-log-size", "10")

@@ -281,6 +281,8 @@ ROBOT_STATE = Schema(
         Field("step_waiting", "int", "single step: the move waiting for Step, at rest (null: none)",
               required=False, nullable=True),
         Field("dry_run", "bool", "the loaded run has the torch off on every move", required=False),
+        Field("park_s", "float", "parked run: single step released by the gateway, the arm resting this long at the "
+              "end of each move (null: not parked)", required=False, nullable=True),
         Field("override_percent", "int", "live speed override, 1-100 % of the planned speeds (socket transport)",
               required=False),
         Field("open_alarms", "int", "alarms in the log not yet acknowledged", required=False),
