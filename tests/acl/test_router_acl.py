@@ -154,6 +154,26 @@ def test_the_tracker_reads_frames_but_not_the_whole_cell(secured_router):
     assert wide.keys == []
 
 
+def test_the_sim_reads_the_robots_tcp_but_not_its_other_keys(secured_router):
+    """sim-consume: the simulated Motive follows the robot's tool (the clamped pointer), nothing else."""
+    tcp_key, trace_key, frames_key = (f"pbd/{CELL}/sim-robot/tcp", f"pbd/{CELL}/sim-robot/pen_trace",
+                                      f"pbd/{CELL}/capture/frames")
+    with secured_router.open("sim") as wide_only, secured_router.open("sim") as sim, \
+            secured_router.open("sim-robot") as robot, secured_router.open("capture") as capture:
+        # Broader than the rule: denied as a whole (on its own session: a session hands whatever
+        # reaches it to every subscriber that matches, and the tcp reaches `sim`).
+        wide = Inbox(wide_only, f"pbd/{CELL}/sim-robot/**")
+        trace = Inbox(sim, trace_key)     # another key of the robot's: denied
+        frames = Inbox(sim, frames_key)   # another service's stream: denied
+        tcp = Inbox(sim, tcp_key)
+        assert wait_until(lambda: (robot.put(tcp_key, b"t") or True) and tcp_key in tcp.keys, 10.0)
+        capture.put(frames_key, b"f")
+        robot.put(trace_key, b"p")
+        robot.put(tcp_key, b"last")
+        assert wait_until(lambda: tcp.keys.count(tcp_key) >= 2)
+    assert wide.keys == [] and trace.keys == [] and frames.keys == []
+
+
 def test_the_plant_watches_streams_and_health(secured_router):
     with secured_router.open("plant") as plant, secured_router.open("tracker") as tracker:
         inbox = Inbox(plant, f"pbd/{CELL}/**")

@@ -4,7 +4,9 @@ On the wire it behaves like Motive: it answers CONNECT, DISCOVERY, model-definit
 and FrameRate requests on the command port and streams FRAMEOFDATA at the frame rate
 in the NatNet version asked for, to the multicast group or to each unicast client.
 With `--publish-truth` it also joins the bus as `sim` and publishes the ground truth
-of every frame, so tests and the UI can compare the cell's output with the truth.
+of every frame, so tests and the UI can compare the cell's output with the truth; there
+it also serves `clamp_pointer`: the pointer taken into the simulated robot's tool, seen
+at each pose the robot reports on `robot_tcp` (docs/simulation.md).
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import time
 from pathlib import Path
 
 from pbdcell import natnet
+from pbdcell.errors import PbdError
 from pbdcell.natnet.server_protocol import NatNetServer, ServerIdentity
 from pbdcell.natnet.versions import parse_version
 from pbdcell.simulation import playback
@@ -48,6 +51,50 @@ class TruthOut:
                                         phase=step.phase, seam=step.seam))
 
 
+class ClampError(PbdError):
+    """A clamp_pointer command the simulator cannot follow."""
+
+
+class ToolClamp:
+    """`clamp_pointer` and the robot's poses: while the pointer is clamped, each `robot_tcp` (the
+    robot parked after a move) puts it at that pose. The latest pose is kept while unclamped too,
+    so a clamp after the robot has moved starts at the right place. Both callbacks run on bus
+    threads; the lock keeps a pose that arrives during a release from clamping the pointer again."""
+
+    def __init__(self, frames: playback.Playback) -> None:
+        self.frames = frames
+        self._lock = threading.Lock()
+        self._latest: dict | None = None  # the last robot_tcp message
+        self._clamped = False
+
+    def on_tcp(self, message: dict) -> None:
+        with self._lock:
+            self._latest = message
+            if self._clamped:
+                self._hold(message)
+
+    def clamp_pointer(self, args: dict, operator: str | None) -> dict:
+        clamped = args.get("clamped")
+        if not isinstance(clamped, bool):
+            raise ClampError("clamp_pointer needs clamped: true (into the robot's tool) or false (back in the hand)")
+        with self._lock:
+            if clamped and not self._clamped:
+                if self._latest is None:
+                    self.frames.clamp_in_tool()
+                else:
+                    self._hold(self._latest)
+            elif not clamped and self._clamped:
+                self.frames.release_tool()
+            self._clamped = clamped
+            return {"clamped": clamped, "pose_known": self._latest is not None}
+
+    def _hold(self, message: dict) -> None:
+        from pbdcell.simulation.realcell.held import tool_heading_rad
+
+        self.frames.hold_in_tool([float(v) for v in message["position_mm"]],
+                                 tool_heading_rad(message.get("orientation_zyz_deg")))
+
+
 def data_socket(bind: str, port: int, multicast: bool) -> socket.socket:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -59,12 +106,16 @@ def data_socket(bind: str, port: int, multicast: bool) -> socket.socket:
     return sock
 
 
-def stream(args: argparse.Namespace, stop: threading.Event, truth: TruthOut | None) -> int:
+def playback_of(args: argparse.Namespace) -> playback.Playback:
+    return playback.Playback(args.scenario, rate_hz=args.rate_hz, seed=args.seed, loop=not args.once,
+                             faults=not args.no_faults, cell_profile=args.cell_profile)
+
+
+def stream(args: argparse.Namespace, stop: threading.Event, truth: TruthOut | None,
+           frames: playback.Playback) -> int:
     version = parse_version(args.natnet_version)
     identity = ServerIdentity(version=version, data_port=args.data_port, multicast=not args.unicast,
                               multicast_address=args.multicast_group, frame_rate_hz=args.rate_hz)
-    frames = playback.Playback(args.scenario, rate_hz=args.rate_hz, seed=args.seed, loop=not args.once,
-                               faults=not args.no_faults, cell_profile=args.cell_profile)
     server = NatNetServer(identity, model_definitions=frames.model_definitions())
     command = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     command.bind((args.bind, args.command_port))
@@ -189,8 +240,9 @@ def main(argv: list[str]) -> int:
             stop = threading.Event()
             signals.install()  # lock-free handlers; a thread sets `stop`
             signals.notify(stop)
-            return stream(args, stop, None)
+            return stream(args, stop, None, playback_of(args))
         from pbdcell.bus.config import ConfigError, load_bus_config
+        from pbdcell.bus.contract import TOPICS
         from pbdcell.bus.service import running
 
         try:
@@ -200,8 +252,13 @@ def main(argv: list[str]) -> int:
             return 2
         with running("sim", bus) as svc:
             truth = TruthOut(svc)
+            frames = playback_of(args)
+            clamp = ToolClamp(frames)
+            # On the subscription's worker thread: a pose's held scenario is built there, not in the stream.
+            svc.subscribe(TOPICS["robot_tcp"], clamp.on_tcp)
+            svc.command("clamp_pointer", clamp.clamp_pointer)
             svc.ready()
-            return stream(args, svc.stop, truth)
+            return stream(args, svc.stop, truth, frames)
     except OSError as error:  # the address cannot be bound or is not one (gaierror)
         print(f"pbdcell sim: cannot serve on {args.bind} (command port {args.command_port}, data port "
               f"{args.data_port}, group {args.multicast_group}): {error.strerror or error}", file=sys.stderr)
