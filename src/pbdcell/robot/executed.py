@@ -32,7 +32,28 @@ def executed_samples(start_mm, moves: list[dict], elements: list | None = None, 
     if has_robot_errors(profile) and len(samples["t_s"]):
         from pbdcell.simulation.realcell import executed_path  # the simulation's model of the arm
 
+        attitudes = tool_attitudes(moves)
         samples["p_mm"] = executed_path(samples["t_s"], samples["p_mm"], profile,
                                         np.random.default_rng([int(run_seed), RUN_STREAM]),
-                                        tcp_correction_mm=tcp_correction_mm)
+                                        tcp_correction_mm=tcp_correction_mm,
+                                        tool_rotations=None if attitudes is None else attitudes[samples["move_index"]])
     return samples
+
+
+def tool_attitudes(moves: list[dict]) -> np.ndarray | None:
+    """(moves, 3, 3) R_user_from_tool at each move's end, as commanded (the controller's ZYZ, or a
+    format-3 plan's quaternion); None when a move has neither. Each move's samples take its end's
+    attitude: the planner's tools keep their heading, so a move turns the tool by its tilt at most."""
+    from pbdcell.planning.orientation import matrix_from_zyz
+    from pbdcell.planning.plan_schema_v3 import QUAT
+    from scipy.spatial.transform import Rotation
+
+    out = []
+    for move in moves:
+        if move.get("orientation_zyz_deg") is not None:
+            out.append(matrix_from_zyz(move["orientation_zyz_deg"]))
+        elif move.get(QUAT) is not None:
+            out.append(Rotation.from_quat(move[QUAT]).as_matrix())
+        else:
+            return None
+    return np.array(out) if out else None

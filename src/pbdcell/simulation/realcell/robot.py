@@ -131,15 +131,24 @@ def tcp_offset_mm(profile: CellProfile) -> np.ndarray:
     return cell_rng(profile.seed, 42).normal(0.0, tcp.sigma_mm, 3) if tcp else np.zeros(3)
 
 
+# The TCP error is drawn in the user frame of the tool at its reference attitude: pointing down,
+# its x along user +X (Comau ZYZ 0, 180, 180). At another attitude R_user_from_tool it is turned by
+# R_user_from_tool @ TOOL_REFERENCE.T (about user Z by h for the tool down at heading h).
+TOOL_REFERENCE = np.diag([1.0, -1.0, -1.0])
+
+
 def executed_path(t_s: np.ndarray, p_user_mm: np.ndarray, profile: CellProfile, rng: np.random.Generator,
                   cuboid_mm: tuple[float, float, float] | None = None,
-                  tcp_correction_mm=(0.0, 0.0, 0.0), heading_rad: float | None = None) -> np.ndarray:
+                  tcp_correction_mm=(0.0, 0.0, 0.0), heading_rad: float | None = None,
+                  tool_rotations=None) -> np.ndarray:
     """Where the pen tip really goes (true user frame, mm) when the controller runs the commanded
     path `p_user_mm` (n, 3) at times `t_s` (n,) in its taught user frame.
 
     tcp_correction_mm: a correction of the controller's tool definition (tool frame), as a TCP
-    check measures it; heading_rad: hold the tool at this heading instead of following the path
-    (the robot parked at a measuring pose)."""
+    check measures it; heading_rad: hold the tool down at this heading (the robot parked at a
+    measuring pose); tool_rotations (n, 3, 3): the tool's attitude R_user_from_tool at each sample,
+    as the program commands it (the TCP error turns with it). With neither, the tool's heading
+    follows the path's direction of travel (a path given without attitudes)."""
     t = np.asarray(t_s, dtype=float)
     p = np.asarray(p_user_mm, dtype=float)
     seed = profile.seed
@@ -159,7 +168,9 @@ def executed_path(t_s: np.ndarray, p_user_mm: np.ndarray, profile: CellProfile, 
     believed = actual_touch - arm_error(actual_touch) - tcp_offset  # tool held in its reference heading
     R_taught, o_taught = taught_frame(believed)
     target = p @ R_taught.T + o_taught  # where the controller sends the TCP
-    if heading_rad is None:
+    if tool_rotations is not None:
+        turns = np.asarray(tool_rotations, dtype=float) @ TOOL_REFERENCE.T
+    elif heading_rad is None:
         turns = heading_rotations(p)
     else:
         turns = heading_rotations(np.array([[0.0, 0.0, 0.0], [np.cos(heading_rad), np.sin(heading_rad), 0.0]]))[:1]
