@@ -223,6 +223,41 @@ def test_a_tcp_error_cancels_at_the_teaching_heading_and_doubles_when_the_tool_t
     assert error[:2] == pytest.approx(-2 * offset[:2])
 
 
+def test_a_tcp_error_turns_with_the_tools_commanded_attitude_not_with_the_travel():
+    """The planner's tools keep their heading along a seam: on an S curve the TCP error is one offset."""
+    from pbdcell import seams
+    from pbdcell.calibration.robot_session import parked_rotation
+    from pbdcell.simulation.realcell.profile import TcpError
+    profile = _robot_only(**{"robot.tcp": TcpError(sigma_mm=0.3)})
+    path = seams.s_seam(start=(100.0, -300.0, 0.0))
+    p = path.sample(0.5)
+    t = np.arange(len(p)) * 0.05
+    seam_tool = np.broadcast_to(parked_rotation(180.0), (len(p), 3, 3))
+    held = executed_path(t, p, profile, np.random.default_rng(0), tool_rotations=seam_tool) - p
+    assert np.ptp(held, axis=0).max() < 1e-9                     # one offset all along the curve
+    offset = work.cell_rng(3, 42).normal(0.0, 0.3, 3)
+    assert held[0, :2] == pytest.approx(-2 * offset[:2])         # turned round from the teaching attitude
+    at_teaching = executed_path(t, p, profile, np.random.default_rng(0),
+                                tool_rotations=np.broadcast_to(parked_rotation(0.0), (len(p), 3, 3))) - p
+    assert np.abs(at_teaching).max() < 1e-9
+    following = executed_path(t, p, profile, np.random.default_rng(0)) - p   # no attitudes: the travel's heading
+    assert np.ptp(following[:, :2], axis=0).max() > 0.3
+
+
+def test_the_controllers_trace_takes_each_moves_attitude():
+    """pbdcell sim-robot's and the report's path (robot.executed): out and back with one attitude, one offset."""
+    from pbdcell.robot.executed import executed_samples
+    from pbdcell.simulation.realcell.profile import TcpError
+    profile = _robot_only(**{"robot.tcp": TcpError(sigma_mm=0.3)})
+    move = {"type": "linear", "speed_mm_s": 20.0, "blend_mm": 0.0, "process": True, "seam": "s",
+            "orientation_zyz_deg": [0.0, 180.0, 0.0]}
+    moves = [{**move, "to_mm": [200.0, 100.0, 0.0]}, {**move, "to_mm": [100.0, 100.0, 0.0]}]
+    run = executed_samples([100.0, 100.0, 0.0], moves, dt_s=0.05, profile=profile)
+    exact = executed_samples([100.0, 100.0, 0.0], moves, dt_s=0.05)
+    error = run["p_mm"] - exact["p_mm"]
+    assert np.ptp(error, axis=0).max() < 1e-9 and np.linalg.norm(error[0, :2]) > 0.05
+
+
 def test_the_paper_cells_tcp_error_has_its_per_axis_sigma_over_many_cells():
     """The TCP calibration default: the 4-point method's typical +-0.5 mm read as 2 sigma per axis."""
     tcp = paper().on("robot.tcp")
