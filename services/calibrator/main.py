@@ -3,7 +3,10 @@
 Commands (pbd/<cell>/calibrator/cmd/...): start_edge {edge: x|y, purpose: calibrate|verify,
 add_stroke: bool (trace the edge once more into the same buffer: the strokes are pooled)},
 stop_edge, compute {method?}, calibrate_traces {x_line, y_line} (traces given directly),
-verify {edge}, history, get {id}, make_current {id}, status. Every calibration is stored
+verify {edge}, history, get {id}, make_current {id}, status; the robot-assisted session (session.py):
+robot_session_plan (a new session: its parked-pose program, which the robot gateway fetches with
+get_session_plan {id} and runs with load_plan {plan_id, park_s}), compute_robot_session (after the
+run: the frame from the parked poses, method robot_assisted). Every calibration is stored
 (SQLite) before it is acknowledged; the frame in force is published latched on
 `user_frame` at start and whenever it changes.
 """
@@ -28,6 +31,8 @@ from pbdcell.calibration.verify import verify_edge
 from pbdcell.errors import PbdError
 from pbdcell.storage.calibrations import Calibration, CalibrationStore
 from pbdcell.storage.database import EXIT_STATE_UNUSABLE, StateDirError
+
+from .session import RobotSessions
 
 BUFFERS = ("x", "y", "verify_x", "verify_y")
 
@@ -135,6 +140,11 @@ class Calibrator:
     def __init__(self, settings: CalibratorSettings, store: CalibrationStore, publish_frame) -> None:
         self.settings, self.store, self.publish_frame = settings, store, publish_frame
         self.acquisitions = Acquisitions(settings.max_points)
+        self.sessions = RobotSessions()
+
+    def on_tip(self, tip: dict) -> None:
+        self.acquisitions.add(tip)
+        self.sessions.on_tip(tip)
 
     def fit(self, x_strokes: list[np.ndarray], y_strokes: list[np.ndarray], method: str):
         """One stroke per edge as it came (the fit trims its rests); several pooled, each trimmed first."""
@@ -212,10 +222,30 @@ class Calibrator:
         self.publish_frame(frame_message(calibration, time.time_ns()))
         return calibration.summary()
 
+    # -- the robot-assisted session (session.py)
+    def robot_session_plan(self, args: dict, operator: str | None) -> dict:
+        current = self.store.current()
+        frame = None if current is None else {"calibration_id": current.id, **{
+            key: current.frame[key] for key in ("origin_mocap_mm", "R_mocap_from_user")}}
+        return self.sessions.new(frame)
+
+    def get_session_plan(self, args: dict, operator: str | None) -> dict:
+        return self.sessions.plan(str(args.get("id")))
+
+    def compute_robot_session(self, args: dict, operator: str | None) -> dict:
+        frame = self.sessions.frame(self.settings.tip_radius_mm, self.settings.cuboid_height_mm)
+        empty = np.zeros((0, 4))
+        calibration = self.store.add(frame, empty, empty, operator)
+        self.publish_frame(frame_message(calibration, time.time_ns()))
+        session = frame["robot_session"]
+        return {"id": calibration.id, "frame": calibration.frame, "rms_mm": session["rms_mm"],
+                "tcp_error_tool_mm": session["tcp_error_tool_mm"], "poses": session["poses"]}
+
     def status(self, args: dict, operator: str | None) -> dict:
         # The block's geometry too: the UI draws the cuboid and the edges to trace from it.
         return {"current": self.store.current_id(), "tip_radius_mm": self.settings.tip_radius_mm,
-                "cuboid_height_mm": self.settings.cuboid_height_mm, **self.acquisitions.feedback()}
+                "cuboid_height_mm": self.settings.cuboid_height_mm, **self.acquisitions.feedback(),
+                "robot_session": self.sessions.status()}
 
 
 def main(argv: list[str]) -> int:
@@ -242,9 +272,10 @@ def main(argv: list[str]) -> int:
             frames.send(frame_message(current, time.time_ns()))
             svc.log.info("current calibration", id=current.id)
         for name in ("start_edge", "stop_edge", "compute", "calibrate_traces", "verify", "history", "get",
-                     "make_current", "status"):
+                     "make_current", "status", "robot_session_plan", "get_session_plan", "compute_robot_session"):
             svc.command(name, getattr(calibrator, name))
-        svc.subscribe(TOPICS["tip_pose"], calibrator.acquisitions.add)
+        svc.subscribe(TOPICS["tip_pose"], calibrator.on_tip)
+        svc.subscribe(TOPICS["robot_state"], calibrator.sessions.on_robot_state)
         svc.every(0.5, lambda: feedback.send(calibrator.acquisitions.feedback()))
         svc.wait()
     store.db.close()

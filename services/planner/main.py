@@ -13,7 +13,9 @@ waiting, `stop_demo` refuses to end a recording whose samples are not all stored
 samples dropped because the buffer overflowed (`max_pending_samples`) end the
 demonstration as `done_with_gap`, its gaps listed (docs/services.md). A demonstration keeps the calibration in force when it was
 recorded, and each plan records the calibration it used, so a later calibration never
-changes a stored plan: planning again makes a new version.
+changes a stored plan: planning again makes a new version. A robot-assisted calibration
+(docs/calibration.md) brings its residual map and TCP error with the frame: the demonstration keeps
+them, and `plan` moves the tips by the map and every target back by the TCP error.
 
 While capture reports Motive in Edit mode (playing back a recorded take, not the live
 cameras), start_demo is refused: a take played back is not the seam in front of the robot.
@@ -34,7 +36,10 @@ from pbdcell.bus.config import ConfigError, ServiceSettings, Text, add_setting_f
 from pbdcell.bus.contract import PLAN_ANNOUNCEMENT, RECORDING, TOPICS
 from pbdcell.bus.service import running
 from pbdcell.errors import PbdError
+from pbdcell.calibration.robot_assisted import corrected_tips
+from pbdcell.calibration.robot_session import residual_map_from_json
 from pbdcell.planning import PlannerSettings, SeamCommand, plan_demonstration, validate_plan
+from pbdcell.planning.tool_correction import with_tcp_correction
 from pbdcell.planning.weld_setup import WeldSettings
 from pbdcell.storage.database import EXIT_STATE_UNUSABLE, StateDirError, StoreError
 from pbdcell.storage.demonstrations import DemonstrationStore
@@ -134,6 +139,10 @@ class Recorder:
         with self._lock:
             self._frame = {"calibration_id": message["calibration_id"], "origin_mocap_mm": message["origin_mocap_mm"],
                            "R_mocap_from_user": message["R_mocap_from_user"]}
+            session = (message.get("frame") or {}).get("robot_session")
+            if session is not None:  # a robot-assisted frame: its residual map and TCP error go with the demonstration
+                self._frame["robot_session"] = {key: session[key] for key in
+                                                ("session_id", "residual_map", "tcp_error_tool_mm")}
 
     def on_tip(self, tip: dict) -> None:
         t = tip["mocap_timestamp_s"] if tip["mocap_timestamp_s"] is not None else tip["receive_time_ns"] / 1e9
@@ -300,9 +309,17 @@ class Planner:
         if len(samples) == 0:
             raise PbdError(f"{demo.id} has no tip samples")
         commands = [SeamCommand(t, action) for t, action in self.store.commands(demo.id)]
-        plan = plan_demonstration(samples[:, 0], samples[:, 1:4], demo.frame["origin_mocap_mm"], demo.frame["R_mocap_from_user"],
+        session = demo.frame.get("robot_session")
+        tips = samples[:, 1:4]
+        if session is not None:  # where the robot really goes, as the session's parked poses mapped it
+            tips = corrected_tips(tips, residual_map_from_json(session["residual_map"]))
+        plan = plan_demonstration(samples[:, 0], tips, demo.frame["origin_mocap_mm"], demo.frame["R_mocap_from_user"],
                                   planner_settings(self.settings, args), commands=commands,
                                   demonstration_id=demo.id, calibration_id=demo.calibration_id)
+        if session is not None:
+            plan = with_tcp_correction(plan, session["tcp_error_tool_mm"])
+            plan["settings"]["robot_session"] = {"session_id": session["session_id"], "residual_map": True,
+                                                 "tcp_error_tool_mm": session["tcp_error_tool_mm"]}
         if not plan["moves"]:
             # A plan without moves would only be refused later by the gateway, as "malformed".
             why = "; ".join(plan["warnings"][:3]) or "no seam was found"

@@ -285,8 +285,8 @@ class Gateway:
         process = "arc sequence" if self._arc_sequence(plan) else "torch on / off"
         self.runlog.event(run_id, {"state": "loaded", "operator": operator, "process": process, **options,
                                    "park_s": park_s})
-        how = ", ".join(word for word, on in (("single step", step_mode and park_s is None),
-                                              (f"parked {park_s:g} s at each move", park_s is not None),
+        parked = f"parked {park_s:g} s at each move" if park_s is not None else ""
+        how = ", ".join(word for word, on in (("single step", step_mode and park_s is None), (parked, bool(parked)),
                                               ("dry run, torch off", options["dry_run"])) if on)
         self.note("event", "plan_loaded", f"plan {plan_id} v{version} loaded, {len(plan['moves'])} moves, "
                   f"{process}" + (f" ({how})" if how else ""), operator)
@@ -346,6 +346,7 @@ class Gateway:
             raise PbdError("no run in single step: load the plan with single step, then start it")
         client.step()   # a PbdError (the run is not in single step) is the command's refusal
         move = self.state["step_waiting"] or self.state["executed"] + 1
+        self._update(step_waiting=None)  # released: the arm leaves its rest now, not when the move is done
         self._log_event(f"step {move}", operator)
         self.note("event", "step", f"step: move {move} of {self.state['count']} released", operator)
         return {"move": move}
@@ -486,6 +487,8 @@ class Gateway:
             client.step()
         except PbdError as error:
             self.note("alarm", "park_release", f"the parked run could not release move {seq}: {error}")
+            return
+        self._update(step_waiting=None)  # the rest ends here: whoever measures it stops now
 
     def _seam_of(self, seq):
         plan = self._plan

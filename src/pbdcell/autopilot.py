@@ -46,6 +46,7 @@ class Autopilot:
                  run_robot: bool = True, transport: str | None = None) -> None:
         self.svc, self.operator = svc, operator
         self.run_robot, self.transport = run_robot, transport
+        self.session: dict | None = None  # the robot-assisted session's calibration, once run
         self._events: queue.Queue = queue.Queue()
         svc.subscribe(TOPICS["sim_truth"], self._on_truth, inline=True)
         svc.subscribe(TOPICS["sim_scenario"], self._on_scenario, inline=True)
@@ -99,7 +100,7 @@ class Autopilot:
                 if scenario in SEAM_SCENARIOS:
                     break
                 continue
-            if scenario != "calibration":
+            if scenario != "calibration" or self.session is not None:  # the session's frame stays in force
                 continue
             if payload in ("x_line", "y_line") and edge != payload:
                 edge = payload
@@ -107,8 +108,11 @@ class Autopilot:
             elif payload not in ("x_line", "y_line") and edge is not None:
                 self.command("calibrator", "stop_edge")
                 edge = None
-        calibration = self.command("calibrator", "compute")
-        time.sleep(0.3)  # the planner hears of the new frame before recording starts
+        if self.session is None:
+            calibration = self.command("calibrator", "compute")
+            time.sleep(0.3)  # the planner hears of the new frame before recording starts
+        else:
+            calibration = self.session
         seam_scenario = scenario
         demo = self.command("planner", "start_demo")
         while True:
@@ -121,10 +125,11 @@ class Autopilot:
         planned = self.command("planner", "plan", {"demonstration_id": demo["id"]}, timeout_s=60.0)
         plan = self.command("planner", "get_plan", {"id": planned["plan_id"]})["plan"]
         truth = truths[seam_scenario]
+        errors = frame_errors(calibration["frame"], truths["calibration"]["user_frame"])
+        if "uncertainty" in calibration["frame"]:
+            errors["predicted_transverse_at_1m_mm"] = calibration["frame"]["uncertainty"]["transverse_at_1m_mm"]
         result = {
-            "calibration": {"id": calibration["id"],
-                            **frame_errors(calibration["frame"], truths["calibration"]["user_frame"]),
-                            "predicted_transverse_at_1m_mm": calibration["frame"]["uncertainty"]["transverse_at_1m_mm"]},
+            "calibration": {"id": calibration["id"], "method": calibration["frame"]["method"], **errors},
             "demonstration": {"id": demo["id"], "samples": demo["samples"], "scenario": seam_scenario},
             "plan": {"id": planned["plan_id"], "version": planned["plan_version"], "moves": planned["moves"],
                      "seams": [{k: s[k] for k in ("id", "lines", "arcs", "max_deviation_mm")} for s in plan["seams"]]},
@@ -139,8 +144,31 @@ class Autopilot:
         self.drop_queued()
         return result
 
-    def _run(self, plan_id: str, true_paths: list, deadline: float) -> dict:
+    def robot_session(self, timeout_s: float = 600.0) -> dict:
+        """The robot-assisted session, as an operator runs it: clamp the pointer in the tool (the
+        simulated Motive's `clamp_pointer`), run the calibrator's parked-pose program on the robot,
+        compute the frame from it, unclamp. Its frame then stays in force for the cycles."""
+        deadline = time.monotonic() + timeout_s
+        self.command("sim", "clamp_pointer", {"clamped": True})
+        try:
+            session = self.command("calibrator", "robot_session_plan")
+            run = self._run(session["plan_id"], [], deadline, park_s=session["park_s"])
+            if run["state"] != "done":
+                raise AutopilotError(f"the session's program ended {run['state']}: {run['reason']}")
+            calibration = self.command("calibrator", "compute_robot_session")
+        finally:
+            self.command("sim", "clamp_pointer", {"clamped": False})
+        time.sleep(0.3)  # the planner hears of the new frame before recording starts
+        self.session = calibration
+        self.drop_queued()  # the playlist was paused; what came before the session is stale
+        return {"session": {"id": calibration["id"], "session_id": session["session_id"], "poses": calibration["poses"],
+                            "rms_mm": calibration["rms_mm"], "tcp_error_tool_mm": calibration["tcp_error_tool_mm"],
+                            "run_id": run["run_id"]}}
+
+    def _run(self, plan_id: str, true_paths: list, deadline: float, park_s: float | None = None) -> dict:
         args = {"plan_id": plan_id} if self.transport is None else {"plan_id": plan_id, "transport": self.transport}
+        if park_s is not None:
+            args["park_s"] = park_s
         loaded = self.command("robot-gateway", "load_plan", args)
         self.command("robot-gateway", "declare_clear", {"clear": True})
         self.command("robot-gateway", "arm")
@@ -168,6 +196,9 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--cycles", type=argument_type(Annotated[int, Field(ge=1, le=1_000_000)], "count"), default=1)
     parser.add_argument("--no-robot", action="store_true", help="stop after planning")
     parser.add_argument("--transport", choices=["socket", "ftp"], help="default: the gateway's own")
+    parser.add_argument("--robot-assisted", action="store_true",
+                        help="first run the robot-assisted session (the pointer clamped in the tool, the robot "
+                             "parked at known poses) and plan every cycle's seam in its frame")
     parser.add_argument("--timeout", type=argument_type(Annotated[float, Field(gt=0, le=86_400, allow_inf_nan=False)],
                                                         "seconds"), default=300.0, help="seconds per cycle")
     add_bus_arguments(parser)
@@ -185,6 +216,8 @@ def main(argv: list[str]) -> int:
     with svc:
         pilot = Autopilot(svc, run_robot=not args.no_robot, transport=args.transport)
         try:
+            if args.robot_assisted:
+                print(json.dumps(pilot.robot_session()), flush=True)
             for _ in range(args.cycles):
                 print(json.dumps(pilot.cycle(args.timeout)), flush=True)
         except (PbdError, KeyboardInterrupt) as error:

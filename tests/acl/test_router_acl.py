@@ -174,6 +174,41 @@ def test_the_sim_reads_the_robots_tcp_but_not_its_other_keys(secured_router):
     assert wide.keys == [] and trace.keys == [] and frames.keys == []
 
 
+def test_the_calibrator_reads_the_robot_state_but_not_the_alarms(secured_router):
+    """calibrator-consume: a robot-assisted session's rests come from the robot state, nothing else of the gateway's."""
+    state_key, alarms_key = f"pbd/{CELL}/robot-gateway/state", f"pbd/{CELL}/robot-gateway/alarms"
+    with secured_router.open("calibrator") as calibrator, secured_router.open("robot-gateway") as gateway:
+        alarms = Inbox(calibrator, alarms_key)
+        state = Inbox(calibrator, state_key)
+        assert wait_until(lambda: (gateway.put(state_key, b"s") or True) and state_key in state.keys, 10.0)
+        gateway.put(alarms_key, b"a")
+        gateway.put(state_key, b"last")
+        assert wait_until(lambda: state.keys.count(state_key) >= 2)
+    assert alarms.keys == []
+
+
+@pytest.fixture(scope="module")
+def calibrator_commands(secured_router):
+    """A calibrator serving its commands; `asked` counts the queries that reached it."""
+    asked: list[str] = []
+    with secured_router.open("calibrator") as session:
+        def answer(query: zenoh.Query) -> None:
+            asked.append(str(query.key_expr))
+            query.reply(query.key_expr, b"plan")
+
+        queryable = session.declare_queryable(f"pbd/{CELL}/calibrator/cmd/**", answer)
+        yield asked
+        queryable.undeclare()
+
+
+def test_the_gateway_may_fetch_a_session_program_but_not_compute_it(secured_router, calibrator_commands):
+    with secured_router.open("robot-gateway") as gateway:
+        key = f"pbd/{CELL}/calibrator/cmd/get_session_plan"
+        assert wait_until(lambda: replies(gateway, key) == [b"plan"], 10.0)
+        assert replies(gateway, f"pbd/{CELL}/calibrator/cmd/compute_robot_session") == []
+    assert f"pbd/{CELL}/calibrator/cmd/compute_robot_session" not in calibrator_commands
+
+
 def test_the_plant_watches_streams_and_health(secured_router):
     with secured_router.open("plant") as plant, secured_router.open("tracker") as tracker:
         inbox = Inbox(plant, f"pbd/{CELL}/**")

@@ -82,3 +82,46 @@ def test_the_service_plans_with_its_lift_off_threshold_and_zero_keeps_every_samp
     assert planner_settings(PlannerServiceSettings(), {}).lift_off_mm == 0.3
     assert planner_settings(PlannerServiceSettings(lift_off_mm=0.5), {"tolerance_mm": 0.4}).lift_off_mm == 0.5
     assert planner_settings(PlannerServiceSettings(lift_off_mm=0), {}).lift_off_mm is None
+
+
+def test_a_demonstration_under_a_robot_assisted_frame_is_planned_through_its_map_and_tcp_error(tmp_path):
+    """The session's residual map moves the tips where the robot really goes, its TCP error moves every
+    target back at the move's attitude; the frame message brings both, the demonstration keeps them."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from pbdcell import seams
+    from pbdcell.calibration.robot_session import QUAT, residual_map_to_json
+    from pbdcell.planning.synthetic import DemoScript, render
+    from pbdcell_planner.main import Planner, PlannerServiceSettings
+
+    demo = render(DemoScript(start=(-150.0, -150.0, 120.0), seed=3).demonstrate(seams.s_seam(start=(-150.0, -100.0, 0.0))),
+                  seed=3)
+    frame = {"calibration_id": "cal-9", "origin_mocap_mm": demo.origin_mocap_mm.tolist(),
+             "R_mocap_from_user": demo.R_mocap_from_user.tolist()}
+    shift_mocap = np.array([0.3, -0.2, 0.1])   # the map: a constant the rigid transform left
+    coefficients = np.zeros((10, 3))
+    coefficients[0] = shift_mocap
+    session = {"session_id": "session-1", "tcp_error_tool_mm": [0.2, 0.15, 0.0],
+               "residual_map": residual_map_to_json({"centre": np.zeros(3), "scale": 100.0, "coefficients": coefficients,
+                                                     "origin": demo.origin_mocap_mm, "R": demo.R_mocap_from_user})}
+    plans = {}
+    for name, frame_doc in (("edges", dict(frame)), ("session", {**frame, "robot_session": session})):
+        store = DemonstrationStore(tmp_path / f"{name}.sqlite")
+        planner = Planner(PlannerServiceSettings(db_path=str(tmp_path / f"{name}.sqlite")), store, lambda message: None)
+        planner.on_frame({**frame, "frame": frame_doc})
+        demo_id = planner.start_demo({}, "alice")["demonstration_id"]
+        finite = np.isfinite(demo.tip_mocap_mm).all(axis=1)
+        for i, (t, p) in enumerate(zip(demo.t_s[finite], demo.tip_mocap_mm[finite])):
+            planner.on_tip({"mocap_timestamp_s": float(t), "receive_time_ns": i, "tip_mm": p.tolist(), "frame": i})
+        planner.recorder.stop()
+        planned = planner.plan({"demonstration_id": demo_id}, "alice")
+        plans[name] = store.plan(planned["plan_id"])["plan"]
+    assert "robot_session" not in plans["edges"]["settings"]
+    assert plans["session"]["settings"]["robot_session"]["session_id"] == "session-1"
+    R = demo.R_mocap_from_user
+    weld = [(a, b) for a, b in zip(plans["edges"]["moves"], plans["session"]["moves"]) if a["process"]]
+    assert weld and len(plans["edges"]["moves"]) == len(plans["session"]["moves"])
+    for edges, moved in weld:
+        expected = -R.T @ shift_mocap - Rotation.from_quat(moved[QUAT]).as_matrix() @ session["tcp_error_tool_mm"]
+        assert np.allclose(np.subtract(moved["to_mm"], edges["to_mm"]), expected, atol=0.01)

@@ -21,6 +21,7 @@ from pbdcell.calibration import fit_user_frame
 from pbdcell.calibration.contact import fit_user_frame_seated
 from pbdcell.calibration.robot_assisted import (
     corrected_tips, fit_residual_map, fit_transform, tcp_offset_from_rotation)
+from pbdcell.calibration.robot_session import PARKED_POSES_USER_MM
 from pbdcell.planning import PlannerSettings, plan_demonstration
 from pbdcell.simulation.realcell import cell_world, mocap
 from pbdcell.simulation.realcell.measure import robot_held_tips_mm
@@ -87,8 +88,7 @@ def improved_calibrations(campaign: Campaign, progress: Callable[[str], None] | 
 
 
 # --- the executed programs -----------------------------------------------------------------------
-WORK_POSES_USER_MM = np.array([[x, y, z] for x in (40.0, 200.0, 360.0, 520.0) for y in (-460.0, -300.0, -140.0)
-                               for z in (-57.0, 3.0)])  # around the benchmark plate, two heights
+WORK_POSES_USER_MM = PARKED_POSES_USER_MM  # the calibrator's session parks at the same poses
 TCP_CHECK_HEADINGS_RAD = np.radians([0.0, 90.0, 180.0, 270.0])
 DEMO_METHODS = ("pbdcell frame (3 strokes, seated, drift)", "+ robot-assisted transform", "+ TCP check",
                 "+ residual map of the parked poses", "+ lift-offs bridged (the planner's default)")

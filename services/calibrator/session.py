@@ -1,0 +1,125 @@
+"""The calibrator's robot-assisted session: the parked-pose program it hands the robot gateway, the
+robot states and tips it records while the program runs, and the frame it fits from them
+(pbdcell.calibration.robot_session holds the pure parts; this is the shell: clocks and buffers).
+
+Tips and robot states are stamped with this process's monotonic clock on arrival: the rests are
+seconds long and the settle time (robot_session.SETTLE_S) covers the bus's few milliseconds.
+"""
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from pbdcell.calibration.errors import CalibrationError
+from pbdcell.calibration.frame_file import FRAME_SCHEMA, FRAME_VERSION
+from pbdcell.calibration.robot_session import (
+    MIN_TIPS, QUAT, TCP_CHECK_HEADINGS_DEG, fit_session, parked_tips, parked_windows, session_moves, session_plan,
+    tool_heading_deg)
+from pbdcell.errors import PbdError
+
+SESSION_PREFIX = "session-"
+PARK_S = 1.5        # what the calibrator asks the gateway to rest at each pose (load_plan park_s)
+MAX_TIPS = 200_000  # a session's tips kept (about 28 minutes at 120 Hz)
+FINAL = ("done", "halted", "error")
+
+
+class RobotSessions:
+    """One session at a time is recorded: the newest one made."""
+
+    def __init__(self) -> None:
+        self.plans: dict[str, dict] = {}
+        self.session_id: str | None = None
+        self.states: list[tuple[float, dict]] = []
+        self.tips: list[tuple[float, float, float, float]] = []
+        self.references: set = set()
+        self._running = False
+        self._lock = threading.Lock()
+
+    def new(self, frame: dict | None) -> dict:
+        session_id = f"{SESSION_PREFIX}{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:6]}"
+        moves = session_moves()
+        plan = session_plan(session_id, moves, frame)
+        with self._lock:
+            self.plans[session_id] = plan
+            self.session_id, self.states, self.tips, self.references, self._running = session_id, [], [], set(), False
+        return {"session_id": session_id, "plan_id": session_id, "moves": len(moves), "poses": len(moves) - 1,
+                "park_s": PARK_S}
+
+    def plan(self, plan_id: str) -> dict:
+        with self._lock:
+            plan = self.plans.get(plan_id)
+        if plan is None:
+            raise PbdError(f"no robot session {plan_id!r} (sessions live until the calibrator restarts: make a new one)")
+        return {"plan_id": plan_id, "plan_version": 1, "plan": plan}
+
+    def on_robot_state(self, state: dict) -> None:
+        with self._lock:
+            if self.session_id is None or state.get("plan_id") != self.session_id:
+                return
+            self.states.append((time.monotonic(), state))
+            self._running = state.get("state") == "running"
+
+    def on_tip(self, tip: dict) -> None:
+        with self._lock:
+            if not self._running or len(self.tips) >= MAX_TIPS:
+                return
+            self.tips.append((time.monotonic(), *tip["tip_mm"]))
+            self.references.add(tip.get("fixture_reference"))
+
+    def status(self) -> dict:
+        with self._lock:
+            last = self.states[-1][1] if self.states else None
+            return {"session_id": self.session_id, "robot_state": last and last.get("state"),
+                    "executed": last and last.get("executed"), "tips": len(self.tips)}
+
+    def measured(self) -> tuple[list[dict], str | None]:
+        """Each measured pose ({move, commanded_user_mm, heading_deg, tip_mocap_mm, tips, spread_mm}) and
+        the fixture reference of the tips (the tracker's drift check)."""
+        with self._lock:
+            session_id, states, tips = self.session_id, list(self.states), np.array(self.tips).reshape(-1, 4)
+            references = self.references - {None}
+        if session_id is None:
+            raise PbdError("no robot session: make one (robot_session_plan), run it on the robot, then compute")
+        if not states or states[-1][1].get("state") != "done":
+            seen = states[-1][1].get("state") if states else "not started"
+            raise PbdError(f"the session's program has not run to its end on the robot (its run is {seen})")
+        if len(references) > 1:
+            raise PbdError("the tracker's fixture reference changed during the session: run it again")
+        moves = self.plans[session_id]["moves"]
+        rests = parked_tips(parked_windows(states, session_id), tips[:, 0], tips[:, 1:])
+        poses = []
+        for move, rest in sorted(rests.items()):
+            if move < len(moves):   # the last move leaves the work; it is no pose
+                target = moves[move - 1]
+                heading = tool_heading_deg(Rotation.from_quat(target[QUAT]).as_matrix())
+                poses.append({"move": move, "commanded_user_mm": target["to_mm"], "heading_deg": round(heading, 6),
+                              "tip_mocap_mm": rest["tip_mocap_mm"].tolist(), "tips": rest["tips"],
+                              "spread_mm": rest["spread_mm"]})
+        return poses, next(iter(references), None)
+
+    def frame(self, tip_radius_mm: float, cuboid_height_mm: float) -> dict:
+        """The frame document of the session (format 2, method robot_assisted), fitted from its poses."""
+        poses, reference = self.measured()
+        expected = len(self.plans[self.session_id]["moves"]) - 1
+        if len(poses) < expected:
+            missing = sorted(set(range(1, expected + 1)) - {p["move"] for p in poses})
+            raise PbdError(f"{len(poses)} of the {expected} parked poses measured: moves {missing[:8]} had fewer "
+                           f"than {MIN_TIPS} tips after settling (is the pointer clamped in the tool and in view?)")
+        try:
+            fit = fit_session([p["commanded_user_mm"] for p in poses], [p["heading_deg"] for p in poses],
+                              [p["tip_mocap_mm"] for p in poses])
+        except CalibrationError as error:
+            raise PbdError(f"the session's poses give no frame: {error}") from None
+        result = fit.to_json()
+        return {"schema": FRAME_SCHEMA, "version": FRAME_VERSION,
+                "origin_mocap_mm": result["origin_mocap_mm"], "R_mocap_from_user": result["R_mocap_from_user"],
+                "tip_radius_mm": tip_radius_mm, "cuboid_height_mm": cuboid_height_mm, "method": "robot_assisted",
+                "fixture_reference": reference,
+                "robot_session": {"session_id": self.session_id, "tcp_error_tool_mm": result["tcp_error_tool_mm"],
+                                  "residual_map": result["residual_map"], "rms_mm": result["rms_mm"],
+                                  "poses": result["poses"], "residuals_mm": result["residuals_mm"],
+                                  "tcp_check_headings_deg": list(TCP_CHECK_HEADINGS_DEG), "measured": poses}}

@@ -1,0 +1,201 @@
+"""The robot-assisted session as the cell runs it: the parked-pose program, the pointer's mean tip
+at each pose, and the fit (TCP check, transform, residual map). Pure functions on plain data.
+
+The pointer is clamped in the robot's tool, its tip ball on the TCP. The robot gateway runs the
+program parked (`load_plan` with `park_s`): it rests at the end of every move, and the robot
+state says which move it rests at. The calibrator averages the tips of each rest. The fit then
+ties the mocap frame to the frame the robot believes in (calibration.robot_assisted): the taught
+user frame, the arm's accuracy near the work and the bar's field there all included.
+
+Every parked pose holds the tool pointing down at heading 0 (tool x along user +X), except at one
+pose where the tool turns about its axis (the TCP check): there the tip runs on a circle whose
+radius and phase are the TCP error in the tool frame. The heading-0 tips carry that error as a
+constant offset, so they are moved by it before the transform is fitted: the transform is then
+the one for the corrected tool, which the planner applies (`tcp_error_tool_mm`,
+planning.tool_correction).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pbdcell.geometry import quat_xyzw_from_matrix
+from pbdcell.planning.plan_schema_v3 import PLAN_V3_FORMAT_VERSION, PLAN_V3_SCHEMA_ID, QUAT
+
+from .errors import CalibrationError
+from .robot_assisted import fit_residual_map, fit_transform, tcp_offset_from_rotation
+
+# Around the benchmark plate, at two heights (user frame, mm): the work the seams are on.
+PARKED_POSES_USER_MM = np.array([[x, y, z] for x in (40.0, 200.0, 360.0, 520.0) for y in (-460.0, -300.0, -140.0)
+                                 for z in (-57.0, 3.0)])
+TCP_CHECK_POSE = 4                          # the pose where the tool turns
+TCP_CHECK_HEADINGS_DEG = (90.0, 180.0, 270.0, 0.0)  # after heading 0 there, and back to 0 before going on
+PARKED_SPEED_MM_S = 50.0
+LEAVE_HEIGHT_MM = 100.0                     # the last move lifts the tool off the work (and parks the last pose)
+SETTLE_S = 0.25                             # a rest's first tips are left out: the arm settles, the bar catches up
+MIN_TIPS = 20                               # a rest with fewer tips is not measured
+DOWN = np.diag([1.0, -1.0, -1.0])           # the tool pointing down, its x along user +X (Comau ZYZ 0, 180, 180)
+
+
+def parked_rotation(heading_deg: float) -> np.ndarray:
+    """R_user_from_tool of the tool pointing down at `heading_deg` about user Z."""
+    h = np.radians(heading_deg)
+    c, s = np.cos(h), np.sin(h)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ DOWN
+
+
+def tool_heading_deg(R_user_from_tool) -> float:
+    """The heading of a tool orientation: its x axis projected on the user XY plane, about user Z."""
+    x = np.asarray(R_user_from_tool, dtype=float)[:, 0]
+    return float(np.degrees(np.arctan2(x[1], x[0])))
+
+
+def _move(kind: str, to_mm, heading_deg: float, speed_mm_s: float) -> dict:
+    quat = quat_xyzw_from_matrix(parked_rotation(heading_deg))
+    return {"type": kind, "to_mm": [float(v) for v in to_mm], QUAT: [float(v) for v in quat],
+            "speed_mm_s": float(speed_mm_s), "blend_mm": 0.0, "process": False, "seam": None}
+
+
+def session_moves(poses_user_mm=PARKED_POSES_USER_MM, *, tcp_check_pose: int = TCP_CHECK_POSE,
+                  tcp_check_headings_deg=TCP_CHECK_HEADINGS_DEG, speed_mm_s: float = PARKED_SPEED_MM_S) -> list[dict]:
+    """The parked moves (format 3): a joint move to the first pose, a linear move to each next one,
+    the turns of the TCP check in place (joint moves), and a last move up. Every move but the last
+    ends at a pose."""
+    poses = np.asarray(poses_user_mm, dtype=float)
+    if poses.ndim != 2 or poses.shape[1] != 3 or len(poses) < 1:
+        raise CalibrationError("the parked poses are (N, 3) user-frame points")
+    moves = []
+    for k, pose in enumerate(poses):
+        moves.append(_move("joint" if k == 0 else "linear", pose, 0.0, speed_mm_s))
+        if k == tcp_check_pose:  # joint moves: a line needs two distinct points, a turn in place has one
+            moves += [_move("joint", pose, heading, speed_mm_s) for heading in tcp_check_headings_deg]
+    moves.append(_move("linear", poses[-1] + [0.0, 0.0, LEAVE_HEIGHT_MM], 0.0, speed_mm_s))
+    return moves
+
+
+def session_plan(session_id: str, moves: list[dict], frame: dict | None) -> dict:
+    """The session's program as a format-3 plan (no seam, torch off), for the robot gateway. `frame`:
+    the user frame in force ({calibration_id, origin_mocap_mm, R_mocap_from_user}) or None; the
+    program does not depend on it (its poses are in the robot's own user frame)."""
+    frame = frame or {"calibration_id": None, "origin_mocap_mm": [0.0, 0.0, 0.0],
+                      "R_mocap_from_user": np.eye(3).tolist()}
+    return {
+        "schema": PLAN_V3_SCHEMA_ID, "version": PLAN_V3_FORMAT_VERSION,
+        "units": {"length": "mm", "angle": "deg", "speed": "mm/s"},
+        "user_frame": {key: frame[key] for key in ("calibration_id", "origin_mocap_mm", "R_mocap_from_user")},
+        "demonstration": {"id": None},
+        "tolerance_mm": 0.1,
+        "settings": {"robot_session": session_id, "parked_poses": len(moves) - 1},
+        "work_z_mm": None,
+        "warnings": [],
+        "moves": moves,
+        "seams": [],
+    }
+
+
+def parked_windows(states: list[tuple[float, dict]], plan_id: str) -> list[tuple[int, float, float]]:
+    """(move, t_start_s, t_end_s) of each rest: from the robot state saying move k is executed and
+    move k + 1 waits for its release, to the next state of the run that says otherwise. `states`:
+    (arrival time, robot state) in arrival order."""
+    windows, open_rest = [], None
+    for t, state in states:
+        resting = (state.get("plan_id") == plan_id and state.get("state") == "running"
+                   and state.get("step_waiting") is not None and state["step_waiting"] == state.get("executed", -1) + 1)
+        move = state["executed"] if resting else None
+        if open_rest is not None and move != open_rest[0]:
+            windows.append((open_rest[0], open_rest[1], t))
+            open_rest = None
+        if move is not None and move >= 1 and open_rest is None:
+            open_rest = (move, t)
+    return windows
+
+
+def parked_tips(windows, tips_t_s, tips_mocap_mm, *, settle_s: float = SETTLE_S,
+                min_tips: int = MIN_TIPS) -> dict[int, dict]:
+    """move -> {tip_mocap_mm (mean), tips, spread_mm}: the tips of each rest after it settled."""
+    t = np.asarray(tips_t_s, dtype=float)
+    tips = np.asarray(tips_mocap_mm, dtype=float).reshape(-1, 3)
+    out = {}
+    for move, start, end in windows:
+        inside = (t >= start + settle_s) & (t < end) & np.isfinite(tips).all(axis=1)
+        if inside.sum() >= min_tips:
+            rest = tips[inside]
+            out[move] = {"tip_mocap_mm": rest.mean(axis=0), "tips": int(inside.sum()),
+                         "spread_mm": float(np.sqrt(np.mean(np.sum((rest - rest.mean(axis=0)) ** 2, axis=1))))}
+    return out
+
+
+@dataclass(frozen=True)
+class SessionFit:
+    origin_mocap_mm: np.ndarray
+    R_mocap_from_user: np.ndarray
+    rms_mm: float                       # what the rigid transform leaves at the poses
+    tcp_error_tool_mm: np.ndarray       # the TCP error found, tool frame (its z, along the tool, is not seen: 0)
+    residual_map: dict                  # calibration.robot_assisted.fit_residual_map
+    poses: int                          # heading-0 poses the transform was fitted on
+    residuals_mm: np.ndarray            # (poses,) each pose's distance left by the map and the transform
+
+    def to_json(self) -> dict:
+        return {"origin_mocap_mm": self.origin_mocap_mm.tolist(), "R_mocap_from_user": self.R_mocap_from_user.tolist(),
+                "rms_mm": self.rms_mm, "tcp_error_tool_mm": self.tcp_error_tool_mm.tolist(),
+                "residual_map": residual_map_to_json(self.residual_map), "poses": self.poses,
+                "residuals_mm": self.residuals_mm.tolist()}
+
+
+def fit_session(commanded_user_mm, headings_deg, measured_mocap_mm, *, tcp_check_point_mm=None) -> SessionFit:
+    """The session's fit from the parked poses: commanded (N, 3) user points, the tool's heading at
+    each (deg), the mean tips measured there (N, 3) mocap.
+
+    1. The transform from the heading-0 poses (it carries the TCP error as an offset).
+    2. The TCP check: the tips at the check point, in that transform's user frame, against their
+       headings (a circle): the TCP error e.
+    3. The heading-0 tips moved by e, as the corrected tool would have put them; the transform and
+       the residual map fitted on them."""
+    commanded = np.asarray(commanded_user_mm, dtype=float).reshape(-1, 3)
+    measured = np.asarray(measured_mocap_mm, dtype=float).reshape(-1, 3)
+    headings = np.asarray(headings_deg, dtype=float).reshape(-1)
+    if not len(commanded) == len(measured) == len(headings):
+        raise CalibrationError("each parked pose needs its commanded point, heading and measured tip")
+    level = np.isclose(np.mod(headings + 180.0, 360.0) - 180.0, 0.0, atol=1e-6)
+    point = commanded[~level][0] if tcp_check_point_mm is None and (~level).any() else tcp_check_point_mm
+    if point is None:
+        raise CalibrationError("the session has no TCP check (no pose where the tool turned)")
+    at_point = np.linalg.norm(commanded - np.asarray(point, dtype=float), axis=1) < 1e-6
+    origin0, R0, _ = fit_transform(commanded[level], measured[level])
+    correction = tcp_offset_from_rotation(np.radians(headings[at_point]), (measured[at_point] - origin0) @ R0)
+    moved = measured[level] - R0 @ correction
+    origin, R, rms = fit_transform(commanded[level], moved)
+    residual_map = fit_residual_map(commanded[level], moved, origin, R)
+    predicted = commanded[level] @ R.T + origin + _map_terms(commanded[level], residual_map)
+    # `correction` is the error at the parked attitude, in user axes; the tool frame's is turned back from it.
+    return SessionFit(origin, R, rms, parked_rotation(0.0).T @ correction, residual_map, int(level.sum()),
+                      np.linalg.norm(moved - predicted, axis=1))
+
+
+def _map_terms(points_user_mm, residual_map: dict) -> np.ndarray:
+    from .robot_assisted import _quadratic_terms
+    return _quadratic_terms(points_user_mm, residual_map["centre"], residual_map["scale"]) @ residual_map["coefficients"]
+
+
+def residual_map_to_json(residual_map: dict) -> dict:
+    """The map in the frame file's names (units and frames in each)."""
+    return {"centre_user_mm": np.asarray(residual_map["centre"]).tolist(), "scale_mm": float(residual_map["scale"]),
+            "coefficients_mocap_mm": np.asarray(residual_map["coefficients"]).tolist(),
+            "origin_mocap_mm": np.asarray(residual_map["origin"]).tolist(),
+            "R_mocap_from_user": np.asarray(residual_map["R"]).tolist()}
+
+
+def residual_map_from_json(document: dict) -> dict:
+    """The frame file's map as calibration.robot_assisted.corrected_tips takes it (validated)."""
+    try:
+        residual_map = {"centre": np.array(document["centre_user_mm"], dtype=float).reshape(3),
+                        "scale": float(document["scale_mm"]),
+                        "coefficients": np.array(document["coefficients_mocap_mm"], dtype=float).reshape(10, 3),
+                        "origin": np.array(document["origin_mocap_mm"], dtype=float).reshape(3),
+                        "R": np.array(document["R_mocap_from_user"], dtype=float).reshape(3, 3)}
+    except (KeyError, TypeError, ValueError) as error:
+        raise CalibrationError(f"not a residual map: {error}") from None
+    if not all(np.isfinite(v).all() for v in residual_map.values()) or residual_map["scale"] <= 0:
+        raise CalibrationError("a residual map needs finite numbers and a positive scale")
+    return residual_map

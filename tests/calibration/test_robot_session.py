@@ -1,0 +1,126 @@
+"""The robot-assisted session's pure parts: its program, its rests, its fit on the simulated paper cell."""
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pbdcell.calibration import robot_session as rs
+from pbdcell.calibration.errors import CalibrationError
+from pbdcell.planning import validate_plan
+from pbdcell.planning.tool_correction import with_tcp_correction
+from pbdcell.simulation.realcell import cell_profile
+from pbdcell.simulation.realcell.measure import robot_held_tips_mm
+from pbdcell.simulation.realcell.robot import TOOL_REFERENCE, tcp_offset_mm
+
+
+def parked(moves):
+    """(commanded (N, 3), headings (N,)) of the moves that end at a pose (all but the last)."""
+    poses = moves[:-1]
+    return (np.array([m["to_mm"] for m in poses]),
+            np.array([rs.tool_heading_deg(Rotation.from_quat(m[rs.QUAT]).as_matrix()) for m in poses]))
+
+
+def test_the_program_parks_at_every_pose_turns_the_tool_at_one_and_leaves_upwards():
+    moves = rs.session_moves()
+    commanded, headings = parked(moves)
+    turns = set(range(rs.TCP_CHECK_POSE + 1, rs.TCP_CHECK_POSE + 1 + len(rs.TCP_CHECK_HEADINGS_DEG)))
+    assert [k for k, m in enumerate(moves) if m["type"] == "joint"] == [0, *sorted(turns)]
+    assert not any(m["process"] for m in moves) and all(m["blend_mm"] == 0.0 for m in moves)
+    assert len(commanded) == len(rs.PARKED_POSES_USER_MM) + len(rs.TCP_CHECK_HEADINGS_DEG)
+    turned = np.flatnonzero(~np.isclose(headings, 0.0))
+    assert np.allclose(commanded[turned], rs.PARKED_POSES_USER_MM[rs.TCP_CHECK_POSE])
+    assert sorted(np.mod(headings[turned], 360).round(6)) == [90.0, 180.0, 270.0]
+    assert np.allclose(moves[-1]["to_mm"], rs.PARKED_POSES_USER_MM[-1] + [0, 0, rs.LEAVE_HEIGHT_MM])
+    plan = rs.session_plan("session-x", moves, None)
+    validate_plan(plan)
+    assert plan["seams"] == [] and plan["settings"]["robot_session"] == "session-x"
+
+
+def test_a_tool_pointing_down_has_the_heading_it_was_given():
+    for heading in (0.0, 37.0, -120.0, 180.0):
+        R = rs.parked_rotation(heading)
+        assert np.allclose(R[:, 2], [0, 0, -1])
+        assert np.isclose(np.mod(rs.tool_heading_deg(R) - heading + 180, 360) - 180, 0.0, atol=1e-9)
+
+
+def state(executed, waiting, run="running", plan_id="s1"):
+    return {"plan_id": plan_id, "state": run, "executed": executed, "step_waiting": waiting}
+
+
+def test_rests_run_from_the_state_that_says_so_to_the_next_one():
+    states = [(0.0, state(0, 1)), (0.1, state(0, None)), (1.0, state(1, 2)), (2.5, state(1, None)),
+              (3.0, state(2, None)), (3.2, state(2, 3)), (3.3, state(2, 3)), (5.0, state(3, None)),
+              (5.1, state(9, 10, plan_id="other")), (6.0, state(3, None, run="done"))]
+    assert rs.parked_windows(states, "s1") == [(1, 1.0, 2.5), (2, 3.2, 5.0)]
+    t = np.arange(0.0, 6.0, 0.01)
+    tips = np.column_stack([t, np.zeros_like(t), np.zeros_like(t)])
+    tips[(t > 3.5) & (t < 3.6)] = np.nan                      # hidden: left out, the rest still counts
+    rests = rs.parked_tips(rs.parked_windows(states, "s1"), t, tips)
+    hidden = np.isnan(tips[:, 0])
+    assert rests[1]["tips"] == np.sum((t >= 1.25) & (t < 2.5))
+    assert rests[2]["tips"] == np.sum((t >= 3.45) & (t < 5.0) & ~hidden) and hidden[(t >= 3.45) & (t < 5.0)].any()
+    assert np.isclose(rests[1]["tip_mocap_mm"][0], np.mean(t[(t >= 1.25) & (t < 2.5)]))
+    assert rs.parked_tips([(1, 0.0, 0.3)], t, tips) == {}     # fewer than MIN_TIPS after settling
+
+
+def session_on_paper(seed=5, drift=(0.3, -0.2, 0.5)):
+    profile = cell_profile("paper")
+    commanded, headings = parked(rs.session_moves())
+    rng = np.random.default_rng(seed)
+    measured, _ = robot_held_tips_mm(profile, commanded, rng, headings_rad=np.radians(headings),
+                                     drift_mm=np.array(drift))
+    return profile, rng, rs.fit_session(commanded, headings, measured)
+
+
+def test_the_fit_finds_the_tcp_error_and_maps_where_the_robot_really_goes():
+    profile, rng, fit = session_on_paper()
+    true_tool = TOOL_REFERENCE.T @ tcp_offset_mm(profile)
+    assert np.linalg.norm(fit.tcp_error_tool_mm[:2] - true_tool[:2]) < 0.03, (fit.tcp_error_tool_mm, true_tool)
+    assert fit.poses == len(rs.PARKED_POSES_USER_MM) + 1 and fit.residuals_mm.max() < 0.1
+    # Held-out points across the work, the tool down at heading 0 and the targets moved for the
+    # TCP error as the planner moves them: the map predicts the bar's tip within a tenth of a millimetre.
+    points = np.column_stack([rng.uniform(60, 500, 20), rng.uniform(-440, -160, 20), rng.uniform(-50, 0, 20)])
+    offset = rs.parked_rotation(0.0) @ fit.tcp_error_tool_mm
+    seen, _ = robot_held_tips_mm(profile, points - offset, rng, drift_mm=np.array([0.3, -0.2, 0.5]))
+    rigid = points @ fit.R_mocap_from_user.T + fit.origin_mocap_mm
+    mapped = rigid + rs._map_terms(points, fit.residual_map)
+    assert np.median(np.linalg.norm(seen - mapped, axis=1)) < 0.1
+    assert np.median(np.linalg.norm(seen - rigid, axis=1)) > 2 * np.median(np.linalg.norm(seen - mapped, axis=1))
+    # Without the TCP correction the same points miss by the TCP error.
+    unmoved, _ = robot_held_tips_mm(profile, points, rng, drift_mm=np.array([0.3, -0.2, 0.5]))
+    assert np.median(np.linalg.norm(unmoved - mapped, axis=1)) > 0.2
+
+
+def test_a_session_without_a_turn_or_with_too_few_poses_is_refused():
+    commanded, headings = parked(rs.session_moves())
+    level = np.isclose(headings, 0.0)
+    with pytest.raises(CalibrationError, match="TCP check"):
+        rs.fit_session(commanded[level], headings[level], commanded[level])
+    with pytest.raises(CalibrationError):
+        rs.fit_session(commanded[:8], headings[:8], commanded[:8])
+
+
+def test_the_residual_map_survives_its_json_and_a_damaged_one_is_refused():
+    _, _, fit = session_on_paper()
+    document = rs.residual_map_to_json(fit.residual_map)
+    back = rs.residual_map_from_json(document)
+    assert all(np.array_equal(np.asarray(back[k]), np.asarray(fit.residual_map[k])) for k in back)
+    for damaged in ({**document, "scale_mm": 0.0}, {**document, "coefficients_mocap_mm": [[1.0]]},
+                    {k: v for k, v in document.items() if k != "centre_user_mm"},
+                    {**document, "origin_mocap_mm": [float("nan"), 0.0, 0.0]}):
+        with pytest.raises(CalibrationError):
+            rs.residual_map_from_json(damaged)
+
+
+def test_a_plan_is_moved_back_by_the_tcp_error_at_each_moves_attitude():
+    moves = rs.session_moves()[:3]
+    moves[1] = {**moves[1], rs.QUAT: list(Rotation.from_matrix(rs.parked_rotation(90.0)).as_quat())}
+    circular = {**moves[2], "type": "circular", "via_mm": [1.0, 2.0, 3.0]}
+    plan = {"moves": [*moves, circular], "other": 1}
+    error = np.array([0.2, -0.1, 0.05])
+    moved = with_tcp_correction(plan, error)
+    assert moved["other"] == 1 and plan["moves"][0]["to_mm"] == moves[0]["to_mm"]   # the input is left alone
+    for before, after in zip(plan["moves"], moved["moves"]):
+        R = Rotation.from_quat(before[rs.QUAT]).as_matrix()
+        assert np.allclose(np.array(before["to_mm"]) - np.array(after["to_mm"]), R @ error, atol=1e-6)
+    assert np.allclose(np.array(circular["via_mm"]) - moved["moves"][3]["via_mm"],
+                       Rotation.from_quat(circular[rs.QUAT]).as_matrix() @ error, atol=1e-6)
