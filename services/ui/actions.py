@@ -94,6 +94,7 @@ class LoadPlanArgs(Args):
     dry_run: bool | None = None                               # every move with the torch off
     speed_percent: float | None = Field(None, gt=0, le=100)   # speeds scaled when sent (not live)
     step_mode: bool | None = None                             # single step: one move per Step, torch off
+    park_s: float | None = Field(None, gt=0, le=60)           # parked: the arm rests this long at every move's end
 
 
 class CheckPlanArgs(Args):
@@ -103,6 +104,10 @@ class CheckPlanArgs(Args):
 
 class ClearArgs(Args):
     clear: bool
+
+
+class ClampArgs(Args):
+    clamped: bool
 
 
 class OverrideArgs(Args):
@@ -128,6 +133,11 @@ CHANGES = (
     Action("calibrator", "compute", ComputeArgs, "Fit the user frame from the collected edges; it becomes current"),
     Action("calibrator", "verify", VerifyArgs, "Compare a verify trace with the current frame"),
     Action("calibrator", "make_current", IdArgs, "Make a stored calibration the current one"),
+    Action("calibrator", "robot_session_plan", NoArgs,
+           "Make a robot-assisted session: its parked-pose program, for the robot gateway to load parked"),
+    Action("calibrator", "compute_robot_session", NoArgs,
+           "Fit the user frame from the robot-assisted session's parked poses; it becomes current"),
+    Action("sim", "clamp_pointer", ClampArgs, "Simulated Motive: the pointer clamped in the robot's tool, or back in the hand"),
     Action("tracker", "retake_fixture_reference", NoArgs,
            "Take the drift check's fixture reference again (then calibrate the user frame again)"),
     Action("planner", "start_demo", StartDemoArgs, "Start recording a demonstration"),

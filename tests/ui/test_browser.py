@@ -419,6 +419,53 @@ def test_single_step_speed_override_and_the_alarm_log(page, cell):
     shot(page, "13-run-alarms-acknowledged")
 
 
+@pytest.mark.skipif(not gateway_available(), reason="pbdcell_robot_gateway.main does not exist yet")
+def test_a_robot_assisted_session_from_the_calibrate_page(page, cell):
+    """The pointer clamped in the tool (the simulated Motive), the calibrator's program run parked from the
+    Run page's buttons, the frame computed from the rests."""
+    sim = cell["processes"].start("sim-held", "sim", "--scenario", "dwell", "--unicast", "--publish-truth",
+                                  "--bind", "127.0.0.1", *cell["natnet"])
+    tab(page, "calibrate")
+    page.wait_for_selector("#rs-sim:not([hidden])")           # beside pbdcell sim only
+    assert page.is_disabled("#rs-load") and page.get_attribute("#rs-load", "title") == "make the program first"
+    page.click("#rs-clamp")
+    page.wait_for_function("document.querySelector('#rs-clamped').textContent.startsWith('clamped in the tool')")
+    page.click("#rs-plan")
+    page.wait_for_function("document.querySelector('#rs-status').textContent.includes('29 moves')")
+    page.fill("#rs-park", "0.6")
+    page.wait_for_selector("#rs-load:enabled")
+    page.click("#rs-load")
+    page.wait_for_function("document.querySelector('#rs-status').textContent.includes('loaded, resting 0.6 s')")
+    state = bus_command(cell, "robot-gateway", "status")
+    assert state["plan_id"].startswith("session-") and state["park_s"] == 0.6 and state["step_mode"]
+    tab(page, "run")
+    page.click("#run-clear")
+    page.wait_for_selector("#run-arm:enabled")
+    page.click("#run-arm")
+    page.wait_for_selector("#run-start:enabled")
+    page.click("#run-start")
+    tab(page, "calibrate")
+    page.wait_for_function("document.querySelector('#rs-status').textContent.includes('resting at pose')")
+    shot(page, "14-robot-session-resting")
+    page.wait_for_function("document.querySelector('#rs-status').textContent.includes('press Compute')", timeout=120_000)
+    page.click("#rs-compute")
+    page.wait_for_function("document.querySelector('#message').textContent.startsWith('compute the frame from the session')")
+    page.wait_for_function("document.querySelector('#cal-result-table').textContent.includes('robot_assisted')")
+    assert "TCP error (tool mm)" in page.text_content("#cal-result-table")
+    page.wait_for_selector("#cal-history tr.current")
+    shot(page, "15-robot-session-computed")
+    current = next(c for c in bus_command(cell, "calibrator", "history") if c["current"])
+    frame = bus_command(cell, "calibrator", "get", {"id": current["id"]})["frame"]
+    assert frame["method"] == "robot_assisted" and frame["robot_session"]["poses"] == 25
+    # The ideal cell's robot is exact and its TCP right: the session finds the bar's frame itself.
+    world = cell["truth"].scenarios["calibration"]["world"]["user_frame"]
+    assert np.linalg.norm(np.array(frame["origin_mocap_mm"]) - world["origin_mocap_mm"]) < 0.1
+    assert np.linalg.norm(frame["robot_session"]["tcp_error_tool_mm"]) < 0.05
+    page.click("#rs-unclamp")
+    page.wait_for_function("document.querySelector('#rs-clamped').textContent === 'in the hand'")
+    cell["processes"].stop(sim)
+
+
 def test_qualify_page_shows_the_reports(page):
     tab(page, "qualify")
     page.wait_for_selector("#qualify section.report img")

@@ -39,7 +39,7 @@ class Calibration:
     y_line: np.ndarray
 
     def summary(self) -> dict:
-        return {"id": self.id, "created_ns": self.created_ns, "operator": self.operator,
+        return {"id": self.id, "created_ns": self.created_ns, "operator": self.operator, "method": self.frame.get("method"),
                 "origin_mocap_mm": self.frame.get("origin_mocap_mm"), "edge_angle_deg": self.frame.get("edge_angle_deg"),
                 "transverse_at_1m_mm": (self.frame.get("uncertainty") or {}).get("transverse_at_1m_mm"),
                 "warnings": (self.frame.get("diagnostics") or {}).get("warnings")}

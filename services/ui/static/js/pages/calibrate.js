@@ -36,6 +36,7 @@ export function init(ctx) {
   }
   document.getElementById("drift-retake").addEventListener("click", () => ctx.act("retake the fixture reference",
     () => command("tracker", "retake_fixture_reference")));
+  initRobotSession(ctx);
   document.getElementById("cal-compute").addEventListener("click", async () => {
     const method = document.getElementById("cal-method").value || undefined;
     const result = await ctx.act("compute calibration", () => command("calibrator", "compute", method ? { method } : {}));
@@ -78,6 +79,58 @@ export function onLive(ctx, what) {
   }
   if (what === "user_frame" && ctx.page === "calibrate") loadHistory(ctx);
   if (what === "tracker_status" || what === "user_frame") showDriftCheck(ctx.store.latest);
+  if (what === "robot_state") showSessionRun(ctx.store.latest.robot_state);
+  if (what === "health" || what === "snapshot") {
+    document.getElementById("rs-sim").hidden = ctx.store.health.sim !== true;   // only beside pbdcell sim
+  }
+}
+
+// ---- the robot-assisted session (docs/calibration.md): the calibrator's parked-pose program, run parked
+
+const session = { planId: null, poses: 0 };
+
+function initRobotSession(ctx) {
+  // Load applies once a program is made (a teach operator's stays off anyway: it moves the robot).
+  ctx.buttonRules.robotSession = () => ({ "rs-load": session.planId ? null : "make the program first" });
+  document.getElementById("rs-plan").addEventListener("click", async () => {
+    const made = await ctx.act("make the session's program", () => command("calibrator", "robot_session_plan"));
+    if (!made) return;
+    session.planId = made.plan_id; session.poses = made.poses;
+    document.getElementById("rs-park").value = made.park_s;
+    document.getElementById("rs-status").textContent = `${made.plan_id}: ${made.poses} poses, ${made.moves} moves; `
+      + "load it parked, then run it from the Run page";
+    ctx.refreshButtons();
+  });
+  document.getElementById("rs-load").addEventListener("click", async () => {
+    const park_s = Number(document.getElementById("rs-park").value);
+    const loaded = await ctx.act("load the session parked", () => command("robot-gateway", "load_plan",
+      { plan_id: session.planId, park_s }));
+    if (loaded) document.getElementById("rs-status").textContent = `${session.planId} loaded, resting ${park_s} s at `
+      + "each pose: on the Run page declare the cell clear, arm and start";
+  });
+  document.getElementById("rs-compute").addEventListener("click", async () => {
+    const result = await ctx.act("compute the frame from the session", () => command("calibrator", "compute_robot_session"));
+    if (!result) return;
+    showResult(result.id, result.frame, { operator: ctx.operator });
+    loadHistory(ctx);
+  });
+  for (const [id, clamped] of [["rs-clamp", true], ["rs-unclamp", false]]) {
+    document.getElementById(id).addEventListener("click", async () => {
+      const reply = await ctx.act(clamped ? "clamp the pointer" : "unclamp the pointer",
+        () => command("sim", "clamp_pointer", { clamped }));
+      if (reply) document.getElementById("rs-clamped").textContent = reply.clamped
+        ? "clamped in the tool: the bar sees it at each pose the robot reports" : "in the hand";
+    });
+  }
+}
+
+
+function showSessionRun(state) {
+  if (!state || !session.planId || state.plan_id !== session.planId) return;
+  const resting = state.step_waiting != null && state.step_waiting === state.executed + 1;
+  document.getElementById("rs-status").textContent = `${session.planId}: ${state.state}, ${state.executed} of `
+    + `${state.count} moves${resting && state.state === "running" ? `, resting at pose ${state.executed}` : ""}`
+    + (state.state === "done" ? ": press Compute" : "");
 }
 
 // The tracker's drift check (docs/tracking.md): the view of the bar every tip is corrected to.
@@ -132,7 +185,29 @@ function showAcquisition(a) {
     : "Not collecting.";
 }
 
+function showSessionResult(id, frame, stored) {
+  const r = frame.robot_session, tcp = r.tcp_error_tool_mm || [];
+  const rows = [
+    ["calibration", id],
+    ["operator", stored.operator || "—"],
+    ["method", "robot_assisted: the pointer in the robot's tool, parked at known poses"],
+    ["session", r.session_id],
+    ["origin (mocap mm)", (frame.origin_mocap_mm || []).map((v) => fmt(v, 2)).join(", ")],
+    ["poses fitted", `${r.poses} (the tool at heading 0; ${(r.measured || []).length} rests measured in all)`],
+    ["TCP error (tool mm)", `${fmt(tcp[0], 3)}, ${fmt(tcp[1], 3)} (along the tool: not seen); the planner moves every `
+      + "target back by it"],
+    ["rigid fit RMS", `${fmt(r.rms_mm, 3)} mm (what the arm's and the bar's errors leave; the map takes it up)`],
+    ["left by the map", `max ${fmt(Math.max(...(r.residuals_mm || [NaN])), 3)} mm over the poses`],
+    ["fixture reference", frame.fixture_reference || "none (tips not corrected for the bar's drift)"],
+  ];
+  document.getElementById("cal-result").innerHTML = `<table class="kv" id="cal-result-table">${kvRows(rows)}</table>`
+    + "<p class=\"muted\">The frame ties the bar to the frame the robot believes in (its taught user frame and its "
+    + "errors near the work included), not to the cuboid.</p>";
+  document.getElementById("cal-result").classList.remove("muted");
+}
+
 export function showResult(id, frame, stored = {}) {
+  if (frame.robot_session) { showSessionResult(id, frame, stored); return; }
   const u = frame.uncertainty || {}, d = frame.diagnostics || {};
   const t1m = u.transverse_at_1m_mm || {};
   const rows = [
@@ -176,9 +251,11 @@ async function loadHistory(ctx) {
   document.getElementById("cal-history").innerHTML = head + history.map((c) => {
     const t = c.transverse_at_1m_mm || {};
     const warn = (c.warnings || []).length ? ` ⚠ ${(c.warnings || []).length}` : "";
+    // a robot-assisted frame has no edges: its row says so instead of empty figures
+    const figures = c.method === "robot_assisted" ? "<td colspan=\"2\">robot-assisted session</td>"
+      : `<td>${fmt(c.edge_angle_deg, 3)}°</td><td>${fmt(t.x, 2)} / ${fmt(t.y, 2)} mm${warn}</td>`;
     return `<tr class="${c.current ? "current" : ""}"><td>${esc(c.id)}${c.current ? " (current)" : ""}</td>`
-      + `<td>${when(c.created_ns)}</td><td>${esc(c.operator || "—")}</td><td>${fmt(c.edge_angle_deg, 3)}°</td>`
-      + `<td>${fmt(t.x, 2)} / ${fmt(t.y, 2)} mm${warn}</td>`
+      + `<td>${when(c.created_ns)}</td><td>${esc(c.operator || "—")}</td>${figures}`
       + `<td><button data-action="show" data-id="${esc(c.id)}">show</button> `
       + `<button class="needs-login" data-action="current" data-id="${esc(c.id)}" ${ctx.operator && !c.current ? "" : "disabled"}>make current</button></td></tr>`;
   }).join("");
