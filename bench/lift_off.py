@@ -4,7 +4,8 @@ planner's way) against lift-offs bridged (pbdcell's default, planning.lift_off),
 The same S-seam demonstrations of the report's campaign (seed 1, cell 0), each planned twice and
 executed by the robot model with a felt pen, the sheet scanned, read in the cell's frame; in two
 frames: the true one (what the lift-offs alone do) and pbdcell's whole chain of the report
-(robot-assisted transform, TCP check, residual map of the parked poses, fixture drift check).
+(the calibrator's robot-assisted session planned as the planner service plans it: transform, TCP
+error, residual map of the parked poses; the fixture drift check).
 Prints median / IQR / max of the form error, the seams found, the planner's lift-off warnings and
 the ratios kept / bridged; asserts nothing.
 Run: .venv/bin/python bench/lift_off.py [demonstrations (12)] [cell seed (0) ...]
@@ -14,40 +15,39 @@ from dataclasses import replace
 
 import numpy as np
 
-from pbdcell.calibration.robot_assisted import corrected_tips
-from pbdcell.planning import PlannerSettings, plan_demonstration
+from pbdcell.planning import PlannerSettings
+from pbdcell.planning.robot_session import plan_in_session
 from pbdcell.qualify.campaign import (Campaign, demonstration_seed, executed_pen_trace, s_seam_demonstration,
                                       sheet_trace)
-from pbdcell.qualify.improved import fixture_shift_mm, improved_calibrations, robot_assisted
+from pbdcell.qualify.improved import fixture_shift_mm, robot_assisted
 from pbdcell.simulation.realcell import cell_world
 
 KEPT, BRIDGED = "every sample kept", "lift-offs bridged"
 
 
 def main(count: int, cell_seed: int = 0) -> None:
-    # the first of the report's calibrations starts the session
-    campaign = replace(Campaign(), calibrations=2, cell_seed=cell_seed)
+    campaign = replace(Campaign(), cell_seed=cell_seed)
     world = cell_world(campaign.profile)
-    _, extra = improved_calibrations(campaign)
-    session = robot_assisted(campaign, extra["frames"][0])
+    session = robot_assisted(campaign)
+    fit = session["fit"]
     settings = {KEPT: PlannerSettings(tolerance_mm=campaign.tolerance_mm, lift_off_mm=None),
                 BRIDGED: PlannerSettings(tolerance_mm=campaign.tolerance_mm)}
-    chains = {"true frame": lambda tip, scenario: (tip, (world.user_origin_mm, world.R_mocap_from_user), np.zeros(3)),
+    # chain -> (tips, frame, robot session): the robot session planned as the planner service plans it
+    chains = {"true frame": lambda tip, scenario: (tip, (world.user_origin_mm, world.R_mocap_from_user), None),
               "pbdcell's chain": lambda tip, scenario: (
-                  corrected_tips(tip - fixture_shift_mm(scenario.other_markers_mm, session["fixture_reference_mm"]),
-                                 session["corrected"]["residual_map"]),
-                  session["corrected"]["frame"], session["tcp_correction_mm"])}
+                  tip - fixture_shift_mm(scenario.other_markers_mm, session["fixture_reference_mm"]),
+                  (fit.origin_mocap_mm, fit.R_mocap_from_user), session["session"])}
     distances = {(c, s): [] for c in chains for s in settings}
     warnings = {s: 0 for s in settings}
     for d in range(count):
         seed = demonstration_seed(campaign, d)
         scenario, reference, sheet = s_seam_demonstration(campaign, seed)
         for chain, inputs in chains.items():
-            tip, (origin, R), tcp = inputs(scenario.tip_mocap_mm, scenario)
+            tip, (origin, R), applied = inputs(scenario.tip_mocap_mm, scenario)
             for name, planner in settings.items():
-                plan = plan_demonstration(scenario.t_s, tip, origin, R, planner)
+                plan = plan_in_session(scenario.t_s, tip, origin, R, planner, applied)
                 warnings[name] += sum("out of the joint" in w for w in plan["warnings"])
-                trace = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed, tcp_correction_mm=tcp)
+                trace = executed_pen_trace(plan, campaign.trace_step_s, campaign.profile, seed)
                 if len(plan["seams"]) == 1 and len(trace):
                     distances[chain, name].append(reference.distance_to(sheet_trace(campaign, sheet, trace)))
         print(f"demonstration {d + 1}/{count}", file=sys.stderr, flush=True)

@@ -29,7 +29,7 @@ def one_cell(campaign: Campaign) -> dict:
     shared = shared_calibration_section(reference, shared_calibration_campaigns(campaign, runs, fitted["paper"], world))
     within = campaigns_within(shared["campaigns"])
     frames, extra = methods.improved_calibrations(campaign, None)
-    session = methods.robot_assisted(campaign, extra["frames"][0])
+    session = methods.robot_assisted(campaign)
     demos = methods.improved_demonstrations(campaign, extra["frames"], extra["fixture_reference_mm"], session,
                                             campaign.demonstrations)
     ours = frames[list(frames)[-1]]["figures"]

@@ -36,10 +36,8 @@ from pbdcell.bus.config import ConfigError, ServiceSettings, Text, add_setting_f
 from pbdcell.bus.contract import PLAN_ANNOUNCEMENT, RECORDING, TOPICS
 from pbdcell.bus.service import running
 from pbdcell.errors import PbdError
-from pbdcell.calibration.robot_assisted import corrected_tips
-from pbdcell.calibration.robot_session import residual_map_from_json
-from pbdcell.planning import PlannerSettings, SeamCommand, plan_demonstration, validate_plan
-from pbdcell.planning.tool_correction import with_tcp_correction
+from pbdcell.planning import PlannerSettings, SeamCommand, validate_plan
+from pbdcell.planning.robot_session import plan_in_session
 from pbdcell.planning.weld_setup import WeldSettings
 from pbdcell.storage.database import EXIT_STATE_UNUSABLE, StateDirError, StoreError
 from pbdcell.storage.demonstrations import DemonstrationStore
@@ -309,17 +307,11 @@ class Planner:
         if len(samples) == 0:
             raise PbdError(f"{demo.id} has no tip samples")
         commands = [SeamCommand(t, action) for t, action in self.store.commands(demo.id)]
-        session = demo.frame.get("robot_session")
-        tips = samples[:, 1:4]
-        if session is not None:  # where the robot really goes, as the session's parked poses mapped it
-            tips = corrected_tips(tips, residual_map_from_json(session["residual_map"]))
-        plan = plan_demonstration(samples[:, 0], tips, demo.frame["origin_mocap_mm"], demo.frame["R_mocap_from_user"],
-                                  planner_settings(self.settings, args), commands=commands,
-                                  demonstration_id=demo.id, calibration_id=demo.calibration_id)
-        if session is not None:
-            plan = with_tcp_correction(plan, session["tcp_error_tool_mm"])
-            plan["settings"]["robot_session"] = {"session_id": session["session_id"], "residual_map": True,
-                                                 "tcp_error_tool_mm": session["tcp_error_tool_mm"]}
+        # A robot-assisted frame's map and TCP error come with the demonstration (planning.robot_session).
+        plan = plan_in_session(samples[:, 0], samples[:, 1:4], demo.frame["origin_mocap_mm"],
+                               demo.frame["R_mocap_from_user"], planner_settings(self.settings, args),
+                               demo.frame.get("robot_session"), commands=commands,
+                               demonstration_id=demo.id, calibration_id=demo.calibration_id)
         if not plan["moves"]:
             # A plan without moves would only be refused later by the gateway, as "malformed".
             why = "; ".join(plan["warnings"][:3]) or "no seam was found"

@@ -98,18 +98,22 @@ def test_a_service_cannot_declare_another_services_health_token(secured_router, 
 
 # --- commands: the UI only ----------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def planner_commands(secured_router):
-    """A planner serving one command; `asked` counts the queries that reached it."""
+def serving_commands(secured_router, service: str, answer_bytes: bytes):
+    """`service` answering every command with `answer_bytes`; yields the keys of the queries that reached it."""
     asked: list[str] = []
-    with secured_router.open("planner") as session:
+    with secured_router.open(service) as session:
         def answer(query: zenoh.Query) -> None:
             asked.append(str(query.key_expr))
-            query.reply(query.key_expr, b"done")
+            query.reply(query.key_expr, answer_bytes)
 
-        queryable = session.declare_queryable(f"pbd/{CELL}/planner/cmd/**", answer)
+        queryable = session.declare_queryable(f"pbd/{CELL}/{service}/cmd/**", answer)
         yield asked
         queryable.undeclare()
+
+
+@pytest.fixture(scope="module")
+def planner_commands(secured_router):
+    yield from serving_commands(secured_router, "planner", b"done")
 
 
 def replies(session: zenoh.Session, key: str) -> list[bytes]:
@@ -189,16 +193,7 @@ def test_the_calibrator_reads_the_robot_state_but_not_the_alarms(secured_router)
 
 @pytest.fixture(scope="module")
 def calibrator_commands(secured_router):
-    """A calibrator serving its commands; `asked` counts the queries that reached it."""
-    asked: list[str] = []
-    with secured_router.open("calibrator") as session:
-        def answer(query: zenoh.Query) -> None:
-            asked.append(str(query.key_expr))
-            query.reply(query.key_expr, b"plan")
-
-        queryable = session.declare_queryable(f"pbd/{CELL}/calibrator/cmd/**", answer)
-        yield asked
-        queryable.undeclare()
+    yield from serving_commands(secured_router, "calibrator", b"plan")
 
 
 def test_the_gateway_may_fetch_a_session_program_but_not_compute_it(secured_router, calibrator_commands):

@@ -4,6 +4,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pbdcell.calibration import robot_session as rs
+from pbdcell.calibration.robot_assisted import residual_at
 from pbdcell.calibration.errors import CalibrationError
 from pbdcell.planning import validate_plan
 from pbdcell.planning.tool_correction import with_tcp_correction
@@ -82,7 +83,7 @@ def test_the_fit_finds_the_tcp_error_and_maps_where_the_robot_really_goes():
     offset = rs.parked_rotation(0.0) @ fit.tcp_error_tool_mm
     seen, _ = robot_held_tips_mm(profile, points - offset, rng, drift_mm=np.array([0.3, -0.2, 0.5]))
     rigid = points @ fit.R_mocap_from_user.T + fit.origin_mocap_mm
-    mapped = rigid + rs._map_terms(points, fit.residual_map)
+    mapped = rigid + residual_at(points, fit.residual_map)
     assert np.median(np.linalg.norm(seen - mapped, axis=1)) < 0.1
     assert np.median(np.linalg.norm(seen - rigid, axis=1)) > 2 * np.median(np.linalg.norm(seen - mapped, axis=1))
     # Without the TCP correction the same points miss by the TCP error.

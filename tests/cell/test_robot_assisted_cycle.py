@@ -13,26 +13,13 @@ from pbdcell.bus.config import BusConfig
 from pbdcell.calibration.robot_session import parked_rotation
 from pbdcell.simulation.realcell import cell_profile
 from pbdcell.simulation.realcell.robot import tcp_offset_mm
-from tests.cell.test_mocap_pipeline import udp_port_pair
-from tests.conftest import free_port
+from tests.cell.test_teach_cycle import start_cell
 from tests.services.liveliness import wait_alive
 
 
 def test_a_robot_assisted_session_ties_the_seam_to_the_robot_on_the_paper_cell(processes, bus_session,
                                                                                   router_endpoint, tmp_path):
-    port, ftp_port, tcp_port = udp_port_pair(), free_port(), free_port()
-    natnet = ["--command-port", str(port), "--data-port", str(port + 1)]
-    robot = ["--ftp-port", str(ftp_port), "--tcp-port", str(tcp_port)]
-    processes.start("calibrator", "calibrator", "--db-path", str(tmp_path / "calibrator.sqlite"))
-    processes.start("planner", "planner", "--db-path", str(tmp_path / "planner.sqlite"))
-    processes.start("tracker", "tracker")
-    processes.start("capture", "capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
-                    "--interface", "127.0.0.1", *natnet)
-    processes.start("sim-robot", "sim-robot", *robot, "--root", str(tmp_path / "ud"), "--time-scale", "0",
-                    "--cell-profile", "paper")
-    processes.start("robot-gateway", "robot-gateway", *robot, "--db-path", str(tmp_path / "gateway.sqlite"))
-    for service in ("calibrator", "planner", "tracker", "capture", "sim-robot", "robot-gateway"):
-        wait_alive(bus_session, service)
+    natnet = start_cell(processes, bus_session, tmp_path, "--cell-profile", "paper")
     with client_service("autopilot", BusConfig(cell_id="test", connect=(router_endpoint,))) as svc:
         pilot = Autopilot(svc, operator="tester")
         processes.start("sim", "sim", "--scenario", "demo", "--speed", "2", "--unicast", "--publish-truth",

@@ -19,8 +19,8 @@ from tests.conftest import free_port
 from tests.services.liveliness import wait_alive
 
 
-@pytest.mark.parametrize("controller", ["c5g", "c4g"])
-def test_calibrate_teach_plan_and_weld_an_s_seam(processes, bus_session, router_endpoint, tmp_path, controller):
+def start_cell(processes, bus_session, tmp_path, *sim_robot_args) -> list[str]:
+    """Every service but the simulated Motive, alive; returns the NatNet ports' arguments for it."""
     port, ftp_port, tcp_port = udp_port_pair(), free_port(), free_port()
     natnet = ["--command-port", str(port), "--data-port", str(port + 1)]
     robot = ["--ftp-port", str(ftp_port), "--tcp-port", str(tcp_port)]
@@ -30,10 +30,16 @@ def test_calibrate_teach_plan_and_weld_an_s_seam(processes, bus_session, router_
     processes.start("capture", "capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
                     "--interface", "127.0.0.1", *natnet)
     processes.start("sim-robot", "sim-robot", *robot, "--root", str(tmp_path / "ud"), "--time-scale", "0",
-                    "--controller", controller)
+                    *sim_robot_args)
     processes.start("robot-gateway", "robot-gateway", *robot, "--db-path", str(tmp_path / "gateway.sqlite"))
     for service in ("calibrator", "planner", "tracker", "capture", "sim-robot", "robot-gateway"):
         wait_alive(bus_session, service)
+    return natnet
+
+
+@pytest.mark.parametrize("controller", ["c5g", "c4g"])
+def test_calibrate_teach_plan_and_weld_an_s_seam(processes, bus_session, router_endpoint, tmp_path, controller):
+    natnet = start_cell(processes, bus_session, tmp_path, "--controller", controller)
     with client_service("autopilot", BusConfig(cell_id="test", connect=(router_endpoint,))) as svc:
         pilot = Autopilot(svc, operator="tester")
         processes.start("sim", "sim", "--scenario", "demo", "--speed", "2", "--unicast", "--publish-truth",

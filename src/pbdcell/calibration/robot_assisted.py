@@ -65,9 +65,14 @@ def fit_residual_map(commanded_user_mm, measured_mocap_mm, origin, R) -> dict:
     return {"centre": centre, "scale": scale, "coefficients": coefficients, "origin": origin, "R": R}
 
 
+def residual_at(points_user_mm, residual_map: dict) -> np.ndarray:
+    """The mocap residual (mm) the map predicts at user-frame points (N, 3)."""
+    return _quadratic_terms(points_user_mm, residual_map["centre"], residual_map["scale"]) @ residual_map["coefficients"]
+
+
 def corrected_tips(tips_mocap_mm, residual_map: dict) -> np.ndarray:
     """Tips moved so that the rigid transform sends them where the robot really goes: the residual
     the map predicts at each tip's commanded point is taken off."""
     tips = np.asarray(tips_mocap_mm, dtype=float)
     user = (tips - residual_map["origin"]) @ residual_map["R"]
-    return tips - _quadratic_terms(user, residual_map["centre"], residual_map["scale"]) @ residual_map["coefficients"]
+    return tips - residual_at(user, residual_map)

@@ -24,7 +24,7 @@ from pbdcell.geometry import quat_xyzw_from_matrix
 from pbdcell.planning.plan_schema_v3 import PLAN_V3_FORMAT_VERSION, PLAN_V3_SCHEMA_ID, QUAT
 
 from .errors import CalibrationError
-from .robot_assisted import fit_residual_map, fit_transform, tcp_offset_from_rotation
+from .robot_assisted import fit_residual_map, fit_transform, residual_at, tcp_offset_from_rotation
 
 # Around the benchmark plate, at two heights (user frame, mm): the work the seams are on.
 PARKED_POSES_USER_MM = np.array([[x, y, z] for x in (40.0, 200.0, 360.0, 520.0) for y in (-460.0, -300.0, -140.0)
@@ -167,15 +167,10 @@ def fit_session(commanded_user_mm, headings_deg, measured_mocap_mm, *, tcp_check
     moved = measured[level] - R0 @ correction
     origin, R, rms = fit_transform(commanded[level], moved)
     residual_map = fit_residual_map(commanded[level], moved, origin, R)
-    predicted = commanded[level] @ R.T + origin + _map_terms(commanded[level], residual_map)
+    predicted = commanded[level] @ R.T + origin + residual_at(commanded[level], residual_map)
     # `correction` is the error at the parked attitude, in user axes; the tool frame's is turned back from it.
     return SessionFit(origin, R, rms, parked_rotation(0.0).T @ correction, residual_map, int(level.sum()),
                       np.linalg.norm(moved - predicted, axis=1))
-
-
-def _map_terms(points_user_mm, residual_map: dict) -> np.ndarray:
-    from .robot_assisted import _quadratic_terms
-    return _quadratic_terms(points_user_mm, residual_map["centre"], residual_map["scale"]) @ residual_map["coefficients"]
 
 
 def residual_map_to_json(residual_map: dict) -> dict:

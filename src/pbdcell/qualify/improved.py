@@ -8,7 +8,9 @@ force, lift-off) and the bar's drift between acquisitions. Three methods attack 
   of each acquisition against the first, and the tip trace is corrected by it;
 - `strokes`: several strokes per edge pooled into one fit.
 
-`improved_calibrations` tracks every stroke once and fits each combination of the methods.
+`improved_calibrations` tracks every stroke once and fits each combination of the methods. For the
+executed seams, `robot_assisted` runs the calibrator's robot-assisted session (its program, its fit)
+and `improved_demonstrations` plans as the planner service does in its frame.
 """
 from __future__ import annotations
 
@@ -16,13 +18,14 @@ from dataclasses import replace
 from typing import Callable
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from pbdcell.calibration import fit_user_frame
 from pbdcell.calibration.contact import fit_user_frame_seated
-from pbdcell.calibration.robot_assisted import (
-    corrected_tips, fit_residual_map, fit_transform, tcp_offset_from_rotation)
-from pbdcell.calibration.robot_session import PARKED_POSES_USER_MM
-from pbdcell.planning import PlannerSettings, plan_demonstration
+from pbdcell.calibration.robot_assisted import fit_transform
+from pbdcell.calibration.robot_session import QUAT, fit_session, session_moves, tool_heading_deg
+from pbdcell.planning import PlannerSettings
+from pbdcell.planning.robot_session import plan_in_session
 from pbdcell.simulation.realcell import cell_world, mocap
 from pbdcell.simulation.realcell.measure import robot_held_tips_mm
 
@@ -88,63 +91,64 @@ def improved_calibrations(campaign: Campaign, progress: Callable[[str], None] | 
 
 
 # --- the executed programs -----------------------------------------------------------------------
-WORK_POSES_USER_MM = PARKED_POSES_USER_MM  # the calibrator's session parks at the same poses
-TCP_CHECK_HEADINGS_RAD = np.radians([0.0, 90.0, 180.0, 270.0])
 DEMO_METHODS = ("pbdcell frame (3 strokes, seated, drift)", "+ robot-assisted transform", "+ TCP check",
                 "+ residual map of the parked poses", "+ lift-offs bridged (the planner's default)")
 
 
-def robot_assisted(campaign: Campaign, provisional_frame) -> dict:
-    """The robot-assisted session: a TCP check by rotation, then the transform from parked poses."""
+def robot_assisted(campaign: Campaign) -> dict:
+    """The robot-assisted session as the calibrator runs it: its program's parked poses (the TCP check's
+    turns included) measured by the bar with the pointer in the tool (`robot_held_tips_mm`, the
+    simulated Motive's `held_frames` too), fitted by `fit_session`."""
     profile = campaign.profile
     rng = np.random.default_rng([campaign.seed, 777])
     world = cell_world(profile)
     drift = (mocap.drift_offset_mm(rng, world.R_mocap_from_camera, profile.on("mocap.drift"))
              if profile.on("mocap.drift") else np.zeros(3))
-    origin0, R0 = provisional_frame
-    point = WORK_POSES_USER_MM[4]
-    seen, _ = robot_held_tips_mm(profile, np.broadcast_to(point, (4, 3)), rng, headings_rad=TCP_CHECK_HEADINGS_RAD,
-                                 drift_mm=drift)
-    correction = tcp_offset_from_rotation(TCP_CHECK_HEADINGS_RAD, (seen - origin0) @ R0)
-    out = {"tcp_correction_mm": correction, "drift_mm": drift}
-    for label, tcp in (("uncorrected", np.zeros(3)), ("corrected", correction)):
-        measured, _ = robot_held_tips_mm(profile, WORK_POSES_USER_MM, rng, tcp_correction_mm=tcp, drift_mm=drift)
-        origin, R, rms = fit_transform(WORK_POSES_USER_MM, measured)
-        out[label] = {"frame": (origin, R), "rms_mm": rms,
-                      "residual_map": fit_residual_map(WORK_POSES_USER_MM, measured, origin, R)}
+    parked = session_moves()[:-1]   # the last move leaves the work
+    commanded = np.array([move["to_mm"] for move in parked])
+    headings = np.array([tool_heading_deg(Rotation.from_quat(move[QUAT]).as_matrix()) for move in parked])
+    measured, _ = robot_held_tips_mm(profile, commanded, rng, headings_rad=np.radians(headings), drift_mm=drift)
+    fit = fit_session(commanded, headings, measured)
+    level = np.isclose(headings, 0.0)
+    origin0, R0, rms0 = fit_transform(commanded[level], measured[level])   # the transform alone, TCP error in it
+    document = fit.to_json()
     others = world.other_markers_mm
     if profile.on("mocap.field"):
         others = others + mocap.systematic_error_mm(profile.seed, others, world.R_mocap_from_camera,
                                                     profile.on("mocap.field"))
-    out["fixture_reference_mm"] = others + drift
-    return out
+    return {"fit": fit, "transform_only": {"frame": (origin0, R0), "rms_mm": rms0},
+            "session": {"session_id": "qualify", "tcp_error_tool_mm": document["tcp_error_tool_mm"],
+                        "residual_map": document["residual_map"]},
+            "drift_mm": drift, "fixture_reference_mm": others + drift}
 
 
 def improved_demonstrations(campaign: Campaign, frames: list, fixture_reference_mm, session: dict,
                             count: int, progress: Callable[[str], None] | None = None) -> dict:
-    """Form error of the S seam by pbdcell's methods, each added to the previous (method -> execution section)."""
+    """Form error of the S seam by pbdcell's methods, each added to the previous (method -> execution
+    section); the session's methods planned as the planner service plans (`plan_in_session`)."""
     profile = campaign.profile
     planner = PlannerSettings(tolerance_mm=campaign.tolerance_mm)  # the planner as the cell runs it
     every_sample = replace(planner, lift_off_mm=None)
+    fit, full = session["fit"], session["session"]
+    session_frame = (fit.origin_mocap_mm, fit.R_mocap_from_user)
+    variants = {  # method -> (frame, fixture reference, robot session applied, planner settings)
+        DEMO_METHODS[1]: (session["transform_only"]["frame"], session["fixture_reference_mm"], None, every_sample),
+        DEMO_METHODS[2]: (session_frame, session["fixture_reference_mm"], {**full, "residual_map": None}, every_sample),
+        DEMO_METHODS[3]: (session_frame, session["fixture_reference_mm"], full, every_sample),
+        DEMO_METHODS[4]: (session_frame, session["fixture_reference_mm"], full, planner),
+    }
     runs = {name: [] for name in DEMO_METHODS}
     reference = None
     for d in range(count):
         seed = demonstration_seed(campaign, d)
         scenario, reference, sheet = s_seam_demonstration(campaign, seed)
         t, tip = scenario.t_s, scenario.tip_mocap_mm
-        variants = {
-            DEMO_METHODS[0]: (frames[d % len(frames)], np.nan_to_num(fixture_reference_mm), np.zeros(3)),
-            DEMO_METHODS[1]: (session["uncorrected"]["frame"], session["fixture_reference_mm"], np.zeros(3)),
-            DEMO_METHODS[2]: (session["corrected"]["frame"], session["fixture_reference_mm"],
-                              session["tcp_correction_mm"]),
-        }
-        variants[DEMO_METHODS[3]] = variants[DEMO_METHODS[4]] = variants[DEMO_METHODS[2]]
-        for name, ((origin, R), fixture_reference, tcp) in variants.items():
+        chosen = {DEMO_METHODS[0]: (frames[d % len(frames)], np.nan_to_num(fixture_reference_mm), None, every_sample),
+                  **variants}
+        for name, ((origin, R), fixture_reference, applied, settings) in chosen.items():
             shifted = tip - fixture_shift_mm(scenario.other_markers_mm, fixture_reference)
-            if name in DEMO_METHODS[3:]:
-                shifted = corrected_tips(shifted, session["corrected"]["residual_map"])
-            plan = plan_demonstration(t, shifted, origin, R, planner if name == DEMO_METHODS[4] else every_sample)
-            trace = executed_pen_trace(plan, campaign.trace_step_s, profile, seed, tcp_correction_mm=tcp)
+            plan = plan_in_session(t, shifted, origin, R, settings, applied)
+            trace = executed_pen_trace(plan, campaign.trace_step_s, profile, seed)
             if len(trace):
                 runs[name].append(sheet_trace(campaign, sheet, trace))  # read the same way as the published runs
         if progress:

@@ -182,7 +182,7 @@ def real_cell_stage(campaign: Campaign, stages: dict, progress: Callable[[str], 
     improved, extra = improved_calibrations(campaign, progress)
     methods = {name: real_figures({"m": section}, {}, method="m") for name, section in improved.items()}
     best = dict(methods[list(methods)[-1]])
-    session = robot_assisted(campaign, extra["frames"][0])
+    session = robot_assisted(campaign)
     demos = improved_demonstrations(campaign, extra["frames"], extra["fixture_reference_mm"], session,
                                     campaign.improved_demonstrations, progress)
     demo_methods = {name: {k: section["figures"][k]["value"] for k in ("median", "iqr", "max")}
@@ -208,9 +208,11 @@ def real_cell_stage(campaign: Campaign, stages: dict, progress: Callable[[str], 
         "validation_pooled_form": validation_rows({k: v for k, v in pooled.items() if k.startswith("form")}),
         "validation_registered_form": validation_rows({k: v for k, v in registered.items() if k.startswith("form")}),
         "methods": methods,
-        "robot_assisted": {"tcp_correction_mm": session["tcp_correction_mm"].tolist(),
-                           "transform_rms_mm": {k: session[k]["rms_mm"] for k in ("uncorrected", "corrected")},
-                           "poses": "24 parked poses around the benchmark plate, two heights"},
+        "robot_assisted": {"tcp_error_tool_mm": session["fit"].tcp_error_tool_mm.tolist(),
+                           "transform_rms_mm": {"transform alone": session["transform_only"]["rms_mm"],
+                                                "TCP corrected": session["fit"].rms_mm},
+                           "poses": "the calibrator's session: 24 parked poses around the benchmark plate, two "
+                                    "heights, and the TCP check's turns at one of them (calibration.robot_session)"},
         "demonstration_methods": demo_methods,
         "beat": beat_rows(published, best),
         "ablation": ablated,
