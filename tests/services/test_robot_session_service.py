@@ -74,6 +74,8 @@ def test_a_session_parks_the_robot_measures_each_pose_and_gives_the_frame(proces
     assert session["plan_id"].startswith("session-") and session["poses"] == session["moves"] - 1
     refused = calibrator("compute_robot_session")
     assert not refused["ok"] and "not run to its end" in refused["error"]
+    refused = gateway("load_plan", {"plan_id": "session-20990101-000000-000000", "park_s": 0.6})
+    assert not refused["ok"] and "the calibrator cannot give" in refused["error"] and "no robot session" in refused["error"]
     bar = Bar(bus_session)
     try:
         loaded = ok(gateway("load_plan", {"plan_id": session["plan_id"], "park_s": 0.6}))
