@@ -129,7 +129,9 @@ def test_each_cells_commands_come_only_from_its_own_ui(plant):
         # Positive controls first: each cell's UI commands its own cell, and queries do cross the plant
         # router: a latched value of cell2 is answered to the plant side.
         assert wait_until(lambda: ask(ui1, "pbd/cell1/planner/cmd/status") == [{"ok": True, "cell": "cell1"}], 10)
-        assert ask(ui2, "pbd/cell2/planner/cmd/status") == [{"ok": True, "cell": "cell2"}]
+        # each positive control waits: a session just opened may not be routed yet (a fresh CI run once
+        # asked ui2 before its router had cell2's queryable, and got nothing)
+        assert wait_until(lambda: ask(ui2, "pbd/cell2/planner/cmd/status") == [{"ok": True, "cell": "cell2"}], 10)
         assert wait_until(lambda: ask(watcher, "pbd/cell2/planner/plans") == [{"plans": "cell2"}], 10)
         # A cell takes nothing in from the plant link, replies included: cells do not see each other.
         assert ask(ui1, "pbd/cell2/planner/plans") == []
