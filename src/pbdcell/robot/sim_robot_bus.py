@@ -41,12 +41,18 @@ class SimRobotBus:
                 self._weld_start = tuple(len(report[key]) for key in ("beads", "ignitions", "events", "stops"))
         elif event == "executed":
             status, move = self.controller.status(), self.controller.last_move() or {}
-            with self._lock:
-                self._executed += 1
+            with self._lock:  # by seq, not by event: a run resumed after a dropped link reports on from its last
+                self._executed = max(self._executed, int(message["seq"]))
             self.tcp.send(ROBOT_TCP.build(position_mm=[float(v) for v in status["position_mm"]],
                                           orientation_zyz_deg=status["orientation_zyz_deg"], seq=int(message["seq"]),
                                           process=bool(move.get("process", False))))
         elif event in ("done", "halted", "error"):
+            # The program's end can come before the last moves' progress reports (they are written by
+            # its condition handlers): "done" says how many moves ran, "halted" the last one.
+            reached = message.get("count") if event == "done" else message.get("last_executed")
+            if isinstance(reached, int):
+                with self._lock:
+                    self._executed = max(self._executed, reached)
             self.publish_weld()
             self.publish_trace()
 
