@@ -17,11 +17,10 @@ from scipy.spatial.transform import Rotation
 from pbdcell.calibration.errors import CalibrationError
 from pbdcell.calibration.frame_file import FRAME_SCHEMA, FRAME_VERSION
 from pbdcell.calibration.robot_session import (
-    MIN_TIPS, QUAT, TCP_CHECK_HEADINGS_DEG, fit_session, parked_tips, parked_windows, session_moves, session_plan,
-    tool_heading_deg)
+    MIN_TIPS, QUAT, SESSION_PREFIX, TCP_CHECK_HEADINGS_DEG, fit_session, parked_tips, parked_windows, session_moves,
+    session_plan, tool_heading_deg)
 from pbdcell.errors import PbdError
 
-SESSION_PREFIX = "session-"
 PARK_S = 1.5        # what the calibrator asks the gateway to rest at each pose (load_plan park_s)
 MAX_TIPS = 200_000  # a session's tips kept (about 28 minutes at 120 Hz)
 FINAL = ("done", "halted", "error")

@@ -37,6 +37,7 @@ from pbdcell.bus.config import (ConfigError, Port, Pose6, PositiveFloat, Service
                                 add_setting_flags, load_bus_config, settings_from_args)
 from pbdcell.bus.contract import ROBOT_ALARMS, ROBOT_STATE, TOPICS
 from pbdcell.bus.service import Service, running
+from pbdcell.calibration.robot_session import SESSION_PREFIX
 from pbdcell.errors import PbdError
 from pbdcell.robot import safety
 from pbdcell.robot.backend import DEFAULT_BACKEND, BackendName, Controller, ControllerLink, Encoding, backend_named
@@ -529,7 +530,6 @@ class Gateway:
 
 
 PARK_S_MAX = 60.0
-SESSION_PREFIX = "session-"  # the calibrator's session ids (its session.py)
 
 
 def parked_seconds(value) -> float | None:

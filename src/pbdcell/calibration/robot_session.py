@@ -32,6 +32,7 @@ PARKED_POSES_USER_MM = np.array([[x, y, z] for x in (40.0, 200.0, 360.0, 520.0) 
 TCP_CHECK_POSE = 4                          # the pose where the tool turns
 TCP_CHECK_HEADINGS_DEG = (90.0, 180.0, 270.0, 0.0)  # after heading 0 there, and back to 0 before going on
 PARKED_SPEED_MM_S = 50.0
+SESSION_PREFIX = "session-"                # a session's id, which is its program's plan id (the gateway asks the calibrator)
 LEAVE_HEIGHT_MM = 100.0                     # the last move lifts the tool off the work (and parks the last pose)
 SETTLE_S = 0.25                             # a rest's first tips are left out: the arm settles, the bar catches up
 MIN_TIPS = 20                               # a rest with fewer tips is not measured
@@ -46,8 +47,12 @@ def parked_rotation(heading_deg: float) -> np.ndarray:
 
 
 def tool_heading_deg(R_user_from_tool) -> float:
-    """The heading of a tool orientation: its x axis projected on the user XY plane, about user Z."""
+    """The heading of a tool orientation: its x axis projected on the user XY plane, about user Z
+    (0 when the x axis is vertical: no heading). The one definition, for the session's fit and the
+    simulated Motive that follows the tool."""
     x = np.asarray(R_user_from_tool, dtype=float)[:, 0]
+    if np.hypot(x[0], x[1]) < 1e-9:
+        return 0.0
     return float(np.degrees(np.arctan2(x[1], x[0])))
 
 

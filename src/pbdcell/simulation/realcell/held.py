@@ -150,12 +150,12 @@ def tool_heading_rad(orientation_zyz_deg) -> float:
     """The tool's heading: the angle about user Z of its x axis projected on the user XY plane,
     with R_user_from_tool = Rz(a) Ry(e) Rz(r) (Comau ZYZ [a, e, r], deg); [h, 180, 180] is the
     tool pointing down with heading h. 0 when the x axis is vertical or no orientation is known."""
+    from pbdcell.calibration.robot_session import tool_heading_deg
+
     if orientation_zyz_deg is None:
         return 0.0
-    x_axis = Rotation.from_euler("ZYZ", np.asarray(orientation_zyz_deg, dtype=float), degrees=True).as_matrix()[:, 0]
-    if np.hypot(x_axis[0], x_axis[1]) < 1e-9:
-        return 0.0
-    return float(np.arctan2(x_axis[1], x_axis[0]))
+    R = Rotation.from_euler("ZYZ", np.asarray(orientation_zyz_deg, dtype=float), degrees=True).as_matrix()
+    return float(np.radians(tool_heading_deg(R)))
 
 
 # --- as scenarios the simulated Motive streams -----------------------------------------------------
