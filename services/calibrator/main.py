@@ -21,16 +21,19 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field
 
-from pbdcell.bus.config import ConfigError, ServiceSettings, Text, add_setting_flags, load_bus_config, settings_from_args
+from pbdcell.bus.config import (ConfigError, ServiceSettings, Text, Vector3, add_setting_flags, load_bus_config,
+                                settings_from_args)
 from pbdcell.bus.contract import ACQUISITION, TOPICS, USER_FRAME
 from pbdcell.bus.service import running
 from pbdcell.calibration import fit_user_frame
 from pbdcell.calibration.contact import fit_user_frame_seated
 from pbdcell.calibration.edges import pooled_strokes
+from pbdcell.calibration.robot_session import DEFAULT_BOX_MAX_USER_MM, DEFAULT_BOX_MIN_USER_MM
 from pbdcell.calibration.verify import verify_edge
 from pbdcell.errors import PbdError
 from pbdcell.storage.calibrations import Calibration, CalibrationStore
 from pbdcell.storage.database import EXIT_STATE_UNUSABLE, StateDirError
+from pbdcell.storage.robot_sessions import SessionStore
 
 from .session import RobotSessions
 
@@ -48,6 +51,10 @@ class CalibratorSettings(ServiceSettings):
                                "fit on the points where the ball sat in the corner (calibration.contact)")
     max_points: Annotated[int, Field(ge=10, le=10_000_000)] = Field(
         120_000, description="tip samples kept per buffer (1000 s at 120 Hz)")
+    session_box_min_user_mm: Vector3 = Field(
+        DEFAULT_BOX_MIN_USER_MM, description="the robot-assisted session's poses fill this box, its min corner "
+                                             "(x,y,z user mm; around the work the seams are on)")
+    session_box_max_user_mm: Vector3 = Field(DEFAULT_BOX_MAX_USER_MM, description="the box's max corner")
 
 
 class Acquisitions:
@@ -137,10 +144,11 @@ def frame_message(calibration: Calibration, since_ns: int) -> dict:
 
 
 class Calibrator:
-    def __init__(self, settings: CalibratorSettings, store: CalibrationStore, publish_frame) -> None:
+    def __init__(self, settings: CalibratorSettings, store: CalibrationStore, publish_frame,
+                 warn=lambda text: None) -> None:
         self.settings, self.store, self.publish_frame = settings, store, publish_frame
         self.acquisitions = Acquisitions(settings.max_points)
-        self.sessions = RobotSessions()
+        self.sessions = RobotSessions(SessionStore(store.db), warn)
 
     def on_tip(self, tip: dict) -> None:
         self.acquisitions.add(tip)
@@ -224,10 +232,17 @@ class Calibrator:
 
     # -- the robot-assisted session (session.py)
     def robot_session_plan(self, args: dict, operator: str | None) -> dict:
+        """{box_min_user_mm, box_max_user_mm}: the box the poses fill (both or neither; the settings' box
+        when neither is given)."""
+        given = [key for key in ("box_min_user_mm", "box_max_user_mm") if args.get(key) is not None]
+        if len(given) == 1:
+            raise PbdError("robot_session_plan takes both box corners (box_min_user_mm and box_max_user_mm) or neither")
+        low, high = ((args["box_min_user_mm"], args["box_max_user_mm"]) if given else
+                     (self.settings.session_box_min_user_mm, self.settings.session_box_max_user_mm))
         current = self.store.current()
         frame = None if current is None else {"calibration_id": current.id, **{
             key: current.frame[key] for key in ("origin_mocap_mm", "R_mocap_from_user")}}
-        return self.sessions.new(frame)
+        return self.sessions.new(frame, low, high)
 
     def get_session_plan(self, args: dict, operator: str | None) -> dict:
         return self.sessions.plan(str(args.get("id")))
@@ -239,7 +254,9 @@ class Calibrator:
         self.publish_frame(frame_message(calibration, time.time_ns()))
         session = frame["robot_session"]
         return {"id": calibration.id, "frame": calibration.frame, "rms_mm": session["rms_mm"],
-                "tcp_error_tool_mm": session["tcp_error_tool_mm"], "poses": session["poses"]}
+                "tcp_error_tool_mm": session["tcp_error_tool_mm"], "poses": session["poses"],
+                "held_out_median_mm": session["held_out_median_mm"], "held_out_max_mm": session["held_out_max_mm"],
+                "tcp_check_rms_mm": session["tcp_check_rms_mm"]}
 
     def status(self, args: dict, operator: str | None) -> dict:
         # The block's geometry too: the UI draws the cuboid and the edges to trace from it.
@@ -266,7 +283,10 @@ def main(argv: list[str]) -> int:
     with running("calibrator", bus) as svc:
         frames = svc.publisher(TOPICS["user_frame"], latched=True)
         feedback = svc.publisher(TOPICS["calibration_acquisition"], reliable=False)
-        calibrator = Calibrator(settings, store, frames.send)
+        calibrator = Calibrator(settings, store, frames.send, svc.log.warning)
+        if calibrator.sessions.session_id is not None:
+            svc.log.info("robot session read back", session_id=calibrator.sessions.session_id,
+                         states=len(calibrator.sessions.states), tips=len(calibrator.sessions.tips))
         current = store.current()
         if current is not None:
             frames.send(frame_message(current, time.time_ns()))
@@ -277,6 +297,8 @@ def main(argv: list[str]) -> int:
         svc.subscribe(TOPICS["tip_pose"], calibrator.on_tip)
         svc.subscribe(TOPICS["robot_state"], calibrator.sessions.on_robot_state)
         svc.every(0.5, lambda: feedback.send(calibrator.acquisitions.feedback()))
+        svc.every(0.5, calibrator.sessions.flush)
         svc.wait()
+        calibrator.sessions.flush()     # a stop's last tips too
     store.db.close()
     return 0

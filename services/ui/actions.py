@@ -40,6 +40,15 @@ class ComputeArgs(Args):
     method: Literal["optimal", "paper", "seated"] | None = None
 
 
+Point3 = tuple[float, float, float]
+
+
+class SessionPlanArgs(Args):
+    """The box the session's poses fill (user mm): both corners, or neither (the calibrator's setting)."""
+    box_min_user_mm: Point3 | None = None
+    box_max_user_mm: Point3 | None = None
+
+
 class IdArgs(Args):
     id: str = Field(min_length=1, max_length=200)
 
@@ -133,8 +142,9 @@ CHANGES = (
     Action("calibrator", "compute", ComputeArgs, "Fit the user frame from the collected edges; it becomes current"),
     Action("calibrator", "verify", VerifyArgs, "Compare a verify trace with the current frame"),
     Action("calibrator", "make_current", IdArgs, "Make a stored calibration the current one"),
-    Action("calibrator", "robot_session_plan", NoArgs,
-           "Make a robot-assisted session: its parked-pose program, for the robot gateway to load parked"),
+    Action("calibrator", "robot_session_plan", SessionPlanArgs,
+           "Make a robot-assisted session: its parked-pose program (poses filling a box of the user frame), "
+           "for the robot gateway to load parked"),
     Action("calibrator", "compute_robot_session", NoArgs,
            "Fit the user frame from the robot-assisted session's parked poses; it becomes current"),
     Action("sim", "clamp_pointer", ClampArgs, "Simulated Motive: the pointer clamped in the robot's tool, or back in the hand"),

@@ -163,7 +163,8 @@ class Autopilot:
         self.drop_queued()  # the playlist was paused; what came before the session is stale
         return {"session": {"id": calibration["id"], "session_id": session["session_id"], "poses": calibration["poses"],
                             "rms_mm": calibration["rms_mm"], "tcp_error_tool_mm": calibration["tcp_error_tool_mm"],
-                            "run_id": run["run_id"]}}
+                            "held_out_median_mm": calibration["held_out_median_mm"],
+                            "held_out_max_mm": calibration["held_out_max_mm"], "run_id": run["run_id"]}}
 
     def _run(self, plan_id: str, true_paths: list, deadline: float, park_s: float | None = None) -> dict:
         args = {"plan_id": plan_id} if self.transport is None else {"plan_id": plan_id, "transport": self.transport}

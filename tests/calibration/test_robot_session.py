@@ -125,3 +125,63 @@ def test_a_plan_is_moved_back_by_the_tcp_error_at_each_moves_attitude():
         assert np.allclose(np.array(before["to_mm"]) - np.array(after["to_mm"]), R @ error, atol=1e-6)
     assert np.allclose(np.array(circular["via_mm"]) - moved["moves"][3]["via_mm"],
                        Rotation.from_quat(circular[rs.QUAT]).as_matrix() @ error, atol=1e-6)
+
+
+def test_the_poses_fill_the_box_given_and_a_thin_or_broken_box_is_refused():
+    assert np.array_equal(rs.session_poses(), rs.PARKED_POSES_USER_MM)
+    poses = rs.session_poses((-100.0, 50.0, 10.0), (200.0, 350.0, 70.0))
+    assert len(poses) == np.prod(rs.GRID) and len(np.unique(poses, axis=0)) == len(poses)
+    assert np.array_equal(poses.min(axis=0), [-100, 50, 10]) and np.array_equal(poses.max(axis=0), [200, 350, 70])
+    for axis in range(3):
+        assert len(np.unique(poses[:, axis])) == rs.GRID[axis]
+    with pytest.raises(CalibrationError, match="too thin along z 10 mm"):
+        rs.session_poses((0.0, 0.0, 0.0), (300.0, 300.0, 10.0))
+    with pytest.raises(CalibrationError, match="x -50 mm"):
+        rs.session_poses((0.0, 0.0, 0.0), (-50.0, 300.0, 40.0))
+    for broken in ((0.0, 0.0), ("a", 0.0, 0.0), (float("nan"), 0.0, 0.0), None):
+        with pytest.raises(CalibrationError):
+            rs.session_poses(broken, (300.0, 300.0, 40.0))
+
+
+def test_the_held_out_error_is_an_honest_estimate_of_the_error_between_the_poses():
+    """Each pose predicted by the fit on the others: not flattering, as the in-sample residuals are, and
+    not far above what the fit really leaves at points it never saw (three sessions of the paper cell)."""
+    for seed in (5, 6, 7):
+        profile, rng, fit = session_on_paper(seed)
+        assert len(fit.held_out_mm) == fit.poses and np.all(fit.held_out_mm >= 0)
+        points = np.column_stack([rng.uniform(40, 520, 100), rng.uniform(-460, -140, 100), rng.uniform(-57, 3, 100)])
+        offset = rs.parked_rotation(0.0) @ fit.tcp_error_tool_mm
+        seen, _ = robot_held_tips_mm(profile, points - offset, rng, drift_mm=np.array([0.3, -0.2, 0.5]))
+        mapped = points @ fit.R_mocap_from_user.T + fit.origin_mocap_mm + residual_at(points, fit.residual_map)
+        true = np.median(np.linalg.norm(seen - mapped, axis=1))
+        assert np.median(fit.residuals_mm) < true < np.median(fit.held_out_mm) < 2.0 * true, (
+            seed, np.median(fit.residuals_mm), true, np.median(fit.held_out_mm))
+        assert 0.0 < fit.tcp_check_rms_mm < 0.05
+        document = fit.to_json()
+        assert document["held_out_median_mm"] == np.median(fit.held_out_mm)
+        assert document["held_out_max_mm"] == fit.held_out_mm.max()
+
+
+def test_the_map_is_held_beyond_its_box_and_a_map_without_one_is_evaluated_everywhere():
+    from pbdcell.calibration.robot_assisted import DOMAIN_MARGIN_MM, outside_domain_mm
+    _, _, fit = session_on_paper()
+    rmap = fit.residual_map
+    assert np.array_equal(rmap["box_min"], rs.PARKED_POSES_USER_MM.min(axis=0))
+    inside, edge = np.array([[300.0, -300.0, -20.0]]), rmap["box_max"] + DOMAIN_MARGIN_MM
+    assert outside_domain_mm(inside, rmap)[0] == 0.0
+    assert np.isclose(outside_domain_mm(rmap["box_max"] + [30.0, 40.0, 0.0], rmap)[0], 50.0)
+    far = edge + [400.0, 0.0, 0.0]
+    assert np.allclose(residual_at(far, rmap), residual_at(edge, rmap))
+    unbounded = {**rmap, "box_min": None, "box_max": None}
+    assert not np.allclose(residual_at(far, unbounded), residual_at(edge, unbounded), atol=0.01)
+    assert np.allclose(residual_at(inside, unbounded), residual_at(inside, rmap))
+    # The box goes to the frame file and back; a file written before maps had one reads without it.
+    document = rs.residual_map_to_json(rmap)
+    assert document["box_min_user_mm"] == rmap["box_min"].tolist()
+    assert np.array_equal(rs.residual_map_from_json(document)["box_max"], rmap["box_max"])
+    old = {k: v for k, v in document.items() if not k.startswith("box_")}
+    assert rs.residual_map_from_json(old)["box_min"] is None
+    for damaged in ({**document, "box_min_user_mm": document["box_max_user_mm"], "box_max_user_mm": document["box_min_user_mm"]},
+                    {**old, "box_min_user_mm": [0.0, 0.0, 0.0]}, {**document, "box_max_user_mm": [1.0, float("inf"), 0.0]}):
+        with pytest.raises(CalibrationError):
+            rs.residual_map_from_json(damaged)

@@ -105,8 +105,12 @@ def test_a_demonstration_under_a_robot_assisted_frame_is_planned_through_its_map
     session = {"session_id": "session-1", "tcp_error_tool_mm": [0.2, 0.15, 0.0],
                "residual_map": residual_map_to_json({"centre": np.zeros(3), "scale": 100.0, "coefficients": coefficients,
                                                      "origin": demo.origin_mocap_mm, "R": demo.R_mocap_from_user})}
+    # The same map fitted on poses far from the seam: the plan says the seams leave the session's box.
+    elsewhere = {**session, "residual_map": {**session["residual_map"], "box_min_user_mm": [200.0, 200.0, 0.0],
+                                             "box_max_user_mm": [500.0, 400.0, 50.0]}}
     plans = {}
-    for name, frame_doc in (("edges", dict(frame)), ("session", {**frame, "robot_session": session})):
+    for name, frame_doc in (("edges", dict(frame)), ("session", {**frame, "robot_session": session}),
+                            ("elsewhere", {**frame, "robot_session": elsewhere})):
         store = DemonstrationStore(tmp_path / f"{name}.sqlite")
         planner = Planner(PlannerServiceSettings(db_path=str(tmp_path / f"{name}.sqlite")), store, lambda message: None)
         planner.on_frame({**frame, "frame": frame_doc})
@@ -119,6 +123,11 @@ def test_a_demonstration_under_a_robot_assisted_frame_is_planned_through_its_map
         plans[name] = store.plan(planned["plan_id"])["plan"]
     assert "robot_session" not in plans["edges"]["settings"]
     assert plans["session"]["settings"]["robot_session"]["session_id"] == "session-1"
+    outside = [w for w in plans["elsewhere"]["warnings"] if "outside the robot session's box" in w]
+    assert len(outside) == 1 and "200..500 x 200..400 x 0..50" in outside[0], plans["elsewhere"]["warnings"]
+    assert not [w for w in plans["session"]["warnings"] if "robot session" in w]
+    # A constant map held at the box's edge is the same constant: the targets do not move.
+    assert [m["to_mm"] for m in plans["elsewhere"]["moves"]] == [m["to_mm"] for m in plans["session"]["moves"]]
     R = demo.R_mocap_from_user
     weld = [(a, b) for a, b in zip(plans["edges"]["moves"], plans["session"]["moves"]) if a["process"]]
     assert weld and len(plans["edges"]["moves"]) == len(plans["session"]["moves"])

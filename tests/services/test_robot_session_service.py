@@ -14,7 +14,7 @@ from pbdcell.bus.contract import ROBOT_TCP, TIP_POSE, TOPICS
 from pbdcell.bus.service import request
 from pbdcell.planning.orientation import matrix_from_zyz
 from tests.conftest import free_port
-from tests.services.liveliness import wait_alive
+from tests.services.liveliness import wait_alive, wait_gone
 from tests.services.test_robot_gateway_service import FINAL, ok, wait_state
 
 ORIGIN_MOCAP_MM = np.array([120.0, -40.0, 1370.0])
@@ -60,7 +60,7 @@ def test_a_session_parks_the_robot_measures_each_pose_and_gives_the_frame(proces
     ftp_port, tcp_port = free_port(), free_port()
     processes.start("sim-robot", "sim-robot", "--ftp-port", str(ftp_port), "--tcp-port", str(tcp_port),
                     "--root", str(tmp_path / "ud"), "--time-scale", "0.05")
-    processes.start("calibrator", "calibrator", "--db-path", str(tmp_path / "calibrator.sqlite"))
+    calibrator_process = processes.start("calibrator", "calibrator", "--db-path", str(tmp_path / "calibrator.sqlite"))
     processes.start("robot-gateway", "robot-gateway", "--ftp-port", str(ftp_port), "--tcp-port", str(tcp_port),
                     "--db-path", str(tmp_path / "gateway.sqlite"))
     for name in ("calibrator", "robot-gateway", "sim-robot"):
@@ -70,7 +70,13 @@ def test_a_session_parks_the_robot_measures_each_pose_and_gives_the_frame(proces
 
     refused = calibrator("compute_robot_session")
     assert not refused["ok"] and "no robot session" in refused["error"]
+    for args, reason in (({"box_min_user_mm": [0, 0, 0]}, "both box corners"),
+                         ({"box_min_user_mm": [0, 0, 0], "box_max_user_mm": [300, 300, 5]}, "too thin along z"),
+                         ({"box_min_user_mm": "x", "box_max_user_mm": [300, 300, 50]}, "two user-frame points")):
+        refused = calibrator("robot_session_plan", args)
+        assert not refused["ok"] and reason in refused["error"], refused
     session = ok(calibrator("robot_session_plan"))
+    assert session["box_min_user_mm"] == [40.0, -460.0, -57.0] and session["box_max_user_mm"] == [520.0, -140.0, 3.0]
     assert session["plan_id"].startswith("session-") and session["poses"] == session["moves"] - 1
     refused = calibrator("compute_robot_session")
     assert not refused["ok"] and "not run to its end" in refused["error"]
@@ -88,6 +94,13 @@ def test_a_session_parks_the_robot_measures_each_pose_and_gives_the_frame(proces
         time.sleep(0.3)
     finally:
         bar.close()
+    # The calibrator dies before the compute (SIGKILL: nothing of it runs) and starts again: the session
+    # it had recorded is read back from its database.
+    calibrator_process.kill()
+    calibrator_process.wait(10)
+    wait_gone(bus_session, "calibrator")
+    processes.start("calibrator-again", "calibrator", "--db-path", str(tmp_path / "calibrator.sqlite"))
+    wait_alive(bus_session, "calibrator")
     result = ok(calibrator("compute_robot_session"))
     frame = result["frame"]
     assert frame["method"] == "robot_assisted" and frame["robot_session"]["session_id"] == session["session_id"]
@@ -97,6 +110,9 @@ def test_a_session_parks_the_robot_measures_each_pose_and_gives_the_frame(proces
     assert np.allclose(frame["R_mocap_from_user"], R_MOCAP_FROM_USER, atol=1e-4)
     assert np.allclose(result["tcp_error_tool_mm"][:2], TCP_ERROR_TOOL_MM[:2], atol=0.01), result["tcp_error_tool_mm"]
     assert result["rms_mm"] < 0.02
+    # Its own estimate of its accuracy: each pose predicted from the others, and the TCP check's circle.
+    assert 0.0 < result["held_out_median_mm"] <= result["held_out_max_mm"] < 0.05
+    assert result["tcp_check_rms_mm"] < 0.02
     # Each rest holds the tips of its pose only: the release ends it, before the arm moves.
     assert max(p["spread_mm"] for p in frame["robot_session"]["measured"]) < 0.05
     status = ok(calibrator("status"))

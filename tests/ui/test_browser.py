@@ -430,8 +430,14 @@ def test_a_robot_assisted_session_from_the_calibrate_page(page, cell):
     assert page.is_disabled("#rs-load") and page.get_attribute("#rs-load", "title") == "make the program first"
     page.click("#rs-clamp")
     page.wait_for_function("document.querySelector('#rs-clamped').textContent.startsWith('clamped in the tool')")
+    page.fill("#rs-box-min", "40, -460")                         # a corner of two numbers: said, nothing sent
+    page.click("#rs-plan")
+    page.wait_for_function("document.querySelector('#rs-status').textContent.startsWith('the box is two corners')")
+    page.fill("#rs-box-min", "40, -460, -57")
+    page.fill("#rs-box-max", "520 -140 3")
     page.click("#rs-plan")
     page.wait_for_function("document.querySelector('#rs-status').textContent.includes('29 moves')")
+    assert "in the box 40..520 x -460..-140 x -57..3 mm" in page.text_content("#rs-status")
     page.fill("#rs-park", "0.6")
     page.wait_for_selector("#rs-load:enabled")
     page.click("#rs-load")
@@ -452,6 +458,8 @@ def test_a_robot_assisted_session_from_the_calibrate_page(page, cell):
     page.wait_for_function("document.querySelector('#message').textContent.startsWith('compute the frame from the session')")
     page.wait_for_function("document.querySelector('#cal-result-table').textContent.includes('robot_assisted')")
     assert "TCP error (tool mm)" in page.text_content("#cal-result-table")
+    assert "each pose from the others" in page.text_content("#cal-result-table")
+    assert "40..520 x -460..-140 x -57..3" in page.text_content("#cal-result-table")
     page.wait_for_selector("#cal-history tr.current")
     shot(page, "15-robot-session-computed")
     current = next(c for c in bus_command(cell, "calibrator", "history") if c["current"])

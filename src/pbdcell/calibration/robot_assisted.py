@@ -32,6 +32,12 @@ def fit_transform(commanded_user_mm, measured_mocap_mm) -> tuple[np.ndarray, np.
 def tcp_offset_from_rotation(headings_rad, measured_user_mm) -> np.ndarray:
     """The TCP error (tool frame x, y; mm) from the tip measured at one commanded point with the tool
     turned to `headings_rad`: the tip runs on a circle p = c + Rz(h) e, solved for c and e."""
+    return tcp_circle(headings_rad, measured_user_mm)[0]
+
+
+def tcp_circle(headings_rad, measured_user_mm) -> tuple[np.ndarray, float]:
+    """(TCP error e as in tcp_offset_from_rotation, rms_mm): the rms is what the circle leaves of the
+    turned tips in the plane, the check's own noise (and any error that does not turn with the tool)."""
     h = np.asarray(headings_rad, dtype=float)
     p = np.asarray(measured_user_mm, dtype=float)[:, :2]
     if len(h) < 3 or np.ptp(h) < np.pi / 2:
@@ -43,7 +49,8 @@ def tcp_offset_from_rotation(headings_rad, measured_user_mm) -> np.ndarray:
     A = np.vstack([rows_x, rows_y])
     b = np.concatenate([p[:, 0], p[:, 1]])
     solution, *_ = np.linalg.lstsq(A, b, rcond=None)
-    return np.array([solution[2], solution[3], 0.0])
+    left = (b - A @ solution).reshape(2, -1)
+    return np.array([solution[2], solution[3], 0.0]), float(np.sqrt(np.mean(np.sum(left**2, axis=0))))
 
 
 def _quadratic_terms(points_mm: np.ndarray, centre: np.ndarray, scale: float) -> np.ndarray:
@@ -54,7 +61,9 @@ def _quadratic_terms(points_mm: np.ndarray, centre: np.ndarray, scale: float) ->
 def fit_residual_map(commanded_user_mm, measured_mocap_mm, origin, R) -> dict:
     """A smooth (quadratic) map of what the rigid transform leaves at the parked poses: mocap
     residual as a function of the commanded user point (the arm's and the bar's errors near the
-    work vary over it; a rigid fit cannot follow them)."""
+    work vary over it; a rigid fit cannot follow them). The map knows the box of the poses it was
+    fitted on (`box_min`, `box_max`, user mm): a quadratic leaves its data fast, so beyond
+    DOMAIN_MARGIN_MM outside that box it is held at its value there (`residual_at`)."""
     commanded = np.asarray(commanded_user_mm, dtype=float)
     residual = np.asarray(measured_mocap_mm, dtype=float) - (commanded @ R.T + origin)
     centre, scale = commanded.mean(axis=0), float(np.ptp(commanded, axis=0).max()) or 1.0
@@ -62,12 +71,35 @@ def fit_residual_map(commanded_user_mm, measured_mocap_mm, origin, R) -> dict:
     if len(commanded) < 2 * terms.shape[1]:
         raise CalibrationError(f"a residual map needs at least {2 * terms.shape[1]} parked poses")
     coefficients, *_ = np.linalg.lstsq(terms, residual, rcond=None)
-    return {"centre": centre, "scale": scale, "coefficients": coefficients, "origin": origin, "R": R}
+    return {"centre": centre, "scale": scale, "coefficients": coefficients, "origin": origin, "R": R,
+            "box_min": commanded.min(axis=0), "box_max": commanded.max(axis=0)}
+
+
+# How far outside its poses' box the map is still evaluated as fitted. A seam a little outside the
+# box (the session's lowest poses stay some millimetres above the work, so the pointer clears it) is
+# extrapolated smoothly; farther out the quadratic's growth is not the arm's or the bar's, so the map
+# is held at this distance (and the planner warns: planning.robot_session).
+DOMAIN_MARGIN_MM = 25.0
+
+
+def outside_domain_mm(points_user_mm, residual_map: dict) -> np.ndarray:
+    """How far each user point lies outside the map's box (0 inside; a map without a box: 0)."""
+    points = np.atleast_2d(np.asarray(points_user_mm, dtype=float))
+    if residual_map.get("box_min") is None:
+        return np.zeros(len(points))
+    below = np.maximum(residual_map["box_min"] - points, 0.0)
+    above = np.maximum(points - residual_map["box_max"], 0.0)
+    return np.linalg.norm(below + above, axis=1)
 
 
 def residual_at(points_user_mm, residual_map: dict) -> np.ndarray:
-    """The mocap residual (mm) the map predicts at user-frame points (N, 3)."""
-    return _quadratic_terms(points_user_mm, residual_map["centre"], residual_map["scale"]) @ residual_map["coefficients"]
+    """The mocap residual (mm) the map predicts at user-frame points (N, 3): as fitted inside its
+    box and up to DOMAIN_MARGIN_MM outside it, held at that distance beyond (a map read from a frame
+    file without a box, written before it had one, is evaluated everywhere)."""
+    points = np.atleast_2d(np.asarray(points_user_mm, dtype=float))
+    if residual_map.get("box_min") is not None:
+        points = np.clip(points, residual_map["box_min"] - DOMAIN_MARGIN_MM, residual_map["box_max"] + DOMAIN_MARGIN_MM)
+    return _quadratic_terms(points, residual_map["centre"], residual_map["scale"]) @ residual_map["coefficients"]
 
 
 def corrected_tips(tips_mocap_mm, residual_map: dict) -> np.ndarray:

@@ -24,11 +24,15 @@ from pbdcell.geometry import quat_xyzw_from_matrix
 from pbdcell.planning.plan_schema_v3 import PLAN_V3_FORMAT_VERSION, PLAN_V3_SCHEMA_ID, QUAT
 
 from .errors import CalibrationError
-from .robot_assisted import fit_residual_map, fit_transform, residual_at, tcp_offset_from_rotation
+from .robot_assisted import fit_residual_map, fit_transform, residual_at, tcp_circle
 
-# Around the benchmark plate, at two heights (user frame, mm): the work the seams are on.
-PARKED_POSES_USER_MM = np.array([[x, y, z] for x in (40.0, 200.0, 360.0, 520.0) for y in (-460.0, -300.0, -140.0)
-                                 for z in (-57.0, 3.0)])
+# The box the parked poses fill (user frame, mm), by default the one around the benchmark plate, at
+# two heights above it: the work the seams are on. A cell whose work lies elsewhere gives its own
+# (the calibrator's setting session_box_min_user_mm / session_box_max_user_mm, or the command's).
+DEFAULT_BOX_MIN_USER_MM = (40.0, -460.0, -57.0)
+DEFAULT_BOX_MAX_USER_MM = (520.0, -140.0, 3.0)
+GRID = (4, 3, 2)                           # poses along user x, y, z: 24, enough for the map's 10 terms twice
+MIN_EXTENT_MM = (50.0, 50.0, 20.0)         # a thinner box leaves the transform's angles to the bar's noise
 TCP_CHECK_POSE = 4                          # the pose where the tool turns
 TCP_CHECK_HEADINGS_DEG = (90.0, 180.0, 270.0, 0.0)  # after heading 0 there, and back to 0 before going on
 PARKED_SPEED_MM_S = 50.0
@@ -37,6 +41,27 @@ LEAVE_HEIGHT_MM = 100.0                     # the last move lifts the tool off t
 SETTLE_S = 0.25                             # a rest's first tips are left out: the arm settles, the bar catches up
 MIN_TIPS = 20                               # a rest with fewer tips is not measured
 DOWN = np.diag([1.0, -1.0, -1.0])           # the tool pointing down, its x along user +X (Comau ZYZ 0, 180, 180)
+
+
+def session_poses(box_min_user_mm=DEFAULT_BOX_MIN_USER_MM, box_max_user_mm=DEFAULT_BOX_MAX_USER_MM,
+                  grid=GRID) -> np.ndarray:
+    """The parked poses (N, 3, user mm): a grid filling the box, corners included, x slowest."""
+    try:
+        low = np.array(box_min_user_mm, dtype=float).reshape(3)
+        high = np.array(box_max_user_mm, dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise CalibrationError("a session box is two user-frame points [x, y, z] in mm (its min and max corners)") from None
+    if not (np.isfinite(low).all() and np.isfinite(high).all()):
+        raise CalibrationError("a session box needs finite corners")
+    short = [f"{axis} {high[k] - low[k]:g} mm (at least {MIN_EXTENT_MM[k]:g})" for k, axis in enumerate("xyz")
+             if high[k] - low[k] < MIN_EXTENT_MM[k]]
+    if short:
+        raise CalibrationError("the session box is too thin along " + ", ".join(short))
+    axes = [np.linspace(low[k], high[k], grid[k]) for k in range(3)]
+    return np.array([[x, y, z] for x in axes[0] for y in axes[1] for z in axes[2]])
+
+
+PARKED_POSES_USER_MM = session_poses()
 
 
 def parked_rotation(heading_deg: float) -> np.ndarray:
@@ -140,12 +165,26 @@ class SessionFit:
     residual_map: dict                  # calibration.robot_assisted.fit_residual_map
     poses: int                          # heading-0 poses the transform was fitted on
     residuals_mm: np.ndarray            # (poses,) each pose's distance left by the map and the transform
+    held_out_mm: np.ndarray             # (poses,) each pose's distance from where the fit on the others puts it
+    tcp_check_rms_mm: float             # what the TCP check's circle leaves of its turned tips
 
     def to_json(self) -> dict:
         return {"origin_mocap_mm": self.origin_mocap_mm.tolist(), "R_mocap_from_user": self.R_mocap_from_user.tolist(),
                 "rms_mm": self.rms_mm, "tcp_error_tool_mm": self.tcp_error_tool_mm.tolist(),
                 "residual_map": residual_map_to_json(self.residual_map), "poses": self.poses,
-                "residuals_mm": self.residuals_mm.tolist()}
+                "residuals_mm": self.residuals_mm.tolist(), "held_out_mm": self.held_out_mm.tolist(),
+                "held_out_median_mm": float(np.median(self.held_out_mm)),
+                "held_out_max_mm": float(self.held_out_mm.max()), "tcp_check_rms_mm": self.tcp_check_rms_mm}
+
+
+def _mapped(commanded, moved):
+    """(origin, R, rms, residual map) of the transform and map fitted on tips moved for the TCP error."""
+    origin, R, rms = fit_transform(commanded, moved)
+    return origin, R, rms, fit_residual_map(commanded, moved, origin, R)
+
+
+def _predict(commanded, origin, R, residual_map):
+    return commanded @ R.T + origin + residual_at(commanded, residual_map)
 
 
 def fit_session(commanded_user_mm, headings_deg, measured_mocap_mm, *, tcp_check_point_mm=None) -> SessionFit:
@@ -156,7 +195,11 @@ def fit_session(commanded_user_mm, headings_deg, measured_mocap_mm, *, tcp_check
     2. The TCP check: the tips at the check point, in that transform's user frame, against their
        headings (a circle): the TCP error e.
     3. The heading-0 tips moved by e, as the corrected tool would have put them; the transform and
-       the residual map fitted on them."""
+       the residual map fitted on them.
+    4. Its own accuracy, as a held-out test: each heading-0 pose left out in turn, the transform and
+       map fitted on the others, the distance from where they put it to where it was measured. The
+       in-sample residuals flatter a map of 30 coefficients on 25 poses; these do not (a pose on the
+       box's boundary is extrapolated to, so they lean pessimistic)."""
     commanded = np.asarray(commanded_user_mm, dtype=float).reshape(-1, 3)
     measured = np.asarray(measured_mocap_mm, dtype=float).reshape(-1, 3)
     headings = np.asarray(headings_deg, dtype=float).reshape(-1)
@@ -168,34 +211,48 @@ def fit_session(commanded_user_mm, headings_deg, measured_mocap_mm, *, tcp_check
         raise CalibrationError("the session has no TCP check (no pose where the tool turned)")
     at_point = np.linalg.norm(commanded - np.asarray(point, dtype=float), axis=1) < 1e-6
     origin0, R0, _ = fit_transform(commanded[level], measured[level])
-    correction = tcp_offset_from_rotation(np.radians(headings[at_point]), (measured[at_point] - origin0) @ R0)
-    moved = measured[level] - R0 @ correction
-    origin, R, rms = fit_transform(commanded[level], moved)
-    residual_map = fit_residual_map(commanded[level], moved, origin, R)
-    predicted = commanded[level] @ R.T + origin + residual_at(commanded[level], residual_map)
+    correction, circle_rms = tcp_circle(np.radians(headings[at_point]), (measured[at_point] - origin0) @ R0)
+    flat, moved = commanded[level], measured[level] - R0 @ correction
+    origin, R, rms, residual_map = _mapped(flat, moved)
+    held_out = np.empty(len(flat))
+    for k in range(len(flat)):
+        others = np.arange(len(flat)) != k
+        fitted = _mapped(flat[others], moved[others])
+        held_out[k] = np.linalg.norm(moved[k] - _predict(flat[k:k + 1], fitted[0], fitted[1], fitted[3])[0])
     # `correction` is the error at the parked attitude, in user axes; the tool frame's is turned back from it.
     return SessionFit(origin, R, rms, parked_rotation(0.0).T @ correction, residual_map, int(level.sum()),
-                      np.linalg.norm(moved - predicted, axis=1))
+                      np.linalg.norm(moved - _predict(flat, origin, R, residual_map), axis=1), held_out, circle_rms)
 
 
 def residual_map_to_json(residual_map: dict) -> dict:
     """The map in the frame file's names (units and frames in each)."""
-    return {"centre_user_mm": np.asarray(residual_map["centre"]).tolist(), "scale_mm": float(residual_map["scale"]),
-            "coefficients_mocap_mm": np.asarray(residual_map["coefficients"]).tolist(),
-            "origin_mocap_mm": np.asarray(residual_map["origin"]).tolist(),
-            "R_mocap_from_user": np.asarray(residual_map["R"]).tolist()}
+    document = {"centre_user_mm": np.asarray(residual_map["centre"]).tolist(), "scale_mm": float(residual_map["scale"]),
+                "coefficients_mocap_mm": np.asarray(residual_map["coefficients"]).tolist(),
+                "origin_mocap_mm": np.asarray(residual_map["origin"]).tolist(),
+                "R_mocap_from_user": np.asarray(residual_map["R"]).tolist()}
+    if residual_map.get("box_min") is not None:
+        document["box_min_user_mm"] = np.asarray(residual_map["box_min"]).tolist()
+        document["box_max_user_mm"] = np.asarray(residual_map["box_max"]).tolist()
+    return document
 
 
 def residual_map_from_json(document: dict) -> dict:
-    """The frame file's map as calibration.robot_assisted.corrected_tips takes it (validated)."""
+    """The frame file's map as calibration.robot_assisted.corrected_tips takes it (validated). A map
+    written before maps had a box (no box_min_user_mm) has none: it is evaluated everywhere."""
     try:
         residual_map = {"centre": np.array(document["centre_user_mm"], dtype=float).reshape(3),
                         "scale": float(document["scale_mm"]),
                         "coefficients": np.array(document["coefficients_mocap_mm"], dtype=float).reshape(10, 3),
                         "origin": np.array(document["origin_mocap_mm"], dtype=float).reshape(3),
-                        "R": np.array(document["R_mocap_from_user"], dtype=float).reshape(3, 3)}
+                        "R": np.array(document["R_mocap_from_user"], dtype=float).reshape(3, 3),
+                        "box_min": None, "box_max": None}
+        if "box_min_user_mm" in document or "box_max_user_mm" in document:
+            residual_map["box_min"] = np.array(document["box_min_user_mm"], dtype=float).reshape(3)
+            residual_map["box_max"] = np.array(document["box_max_user_mm"], dtype=float).reshape(3)
     except (KeyError, TypeError, ValueError) as error:
         raise CalibrationError(f"not a residual map: {error}") from None
-    if not all(np.isfinite(v).all() for v in residual_map.values()) or residual_map["scale"] <= 0:
+    if not all(np.isfinite(v).all() for v in residual_map.values() if v is not None) or residual_map["scale"] <= 0:
         raise CalibrationError("a residual map needs finite numbers and a positive scale")
+    if residual_map["box_min"] is not None and (residual_map["box_min"] > residual_map["box_max"]).any():
+        raise CalibrationError("a residual map's box needs its min corner below its max corner")
     return residual_map

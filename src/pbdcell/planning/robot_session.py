@@ -4,7 +4,9 @@ the qualification report both plan this way. Pure.
 """
 from __future__ import annotations
 
-from pbdcell.calibration.robot_assisted import corrected_tips
+import numpy as np
+
+from pbdcell.calibration.robot_assisted import DOMAIN_MARGIN_MM, corrected_tips, outside_domain_mm
 from pbdcell.calibration.robot_session import residual_map_from_json
 
 from .planner import plan_demonstration
@@ -18,13 +20,35 @@ def plan_in_session(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation, setting
     is not applied), or None for a frame of another method (planned as it is)."""
     if session is None:
         return plan_demonstration(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation, settings, **options)
-    tips = tip_mocap_mm
+    tips, residual_map = tip_mocap_mm, None
     if session.get("residual_map") is not None:  # where the robot really goes, as the parked poses mapped it
-        tips = corrected_tips(tip_mocap_mm, residual_map_from_json(session["residual_map"]))
+        residual_map = residual_map_from_json(session["residual_map"])
+        tips = corrected_tips(tip_mocap_mm, residual_map)
     plan = plan_demonstration(tip_t_s, tips, frame_origin, frame_rotation, settings, **options)
+    if residual_map is not None:
+        _warn_outside(plan, residual_map)
     if session.get("tcp_error_tool_mm") is not None:
         plan = with_tcp_correction(plan, session["tcp_error_tool_mm"])
     plan["settings"]["robot_session"] = {"session_id": session.get("session_id"),
                                          "residual_map": session.get("residual_map") is not None,
                                          "tcp_error_tool_mm": session.get("tcp_error_tool_mm")}
     return plan
+
+
+def _warn_outside(plan: dict, residual_map: dict) -> None:
+    """A warning on the plan when its seams leave the session's box by more than the map follows."""
+    points = [point for move in plan["moves"] if move.get("process")
+              for point in (move["to_mm"], move.get("via_mm")) if point is not None]
+    if not points:
+        return
+    beyond = outside_domain_mm(np.array(points), residual_map)
+    if beyond.max() > DOMAIN_MARGIN_MM:
+        plan["warnings"].append(
+            f"the seams reach {beyond.max():.0f} mm outside the robot session's box (its poses span "
+            f"{_box_text(residual_map)} mm): beyond {DOMAIN_MARGIN_MM:g} mm its map is held, not fitted; "
+            "run a session around this work")
+
+
+def _box_text(residual_map: dict) -> str:
+    low, high = residual_map["box_min"], residual_map["box_max"]
+    return " x ".join(f"{a:.0f}..{b:.0f}" for a, b in zip(low, high))

@@ -26,6 +26,18 @@ CREATE TABLE current (
     calibration_id TEXT NOT NULL REFERENCES calibrations(id),
     since_ns INTEGER NOT NULL
 );
+""", """
+CREATE TABLE robot_session (           -- the newest robot-assisted session, the one recorded (storage.robot_sessions)
+    only_row INTEGER PRIMARY KEY CHECK (only_row = 1),
+    session_id TEXT NOT NULL,
+    created_ns INTEGER NOT NULL,
+    plan_json TEXT NOT NULL            -- its program, the plan the robot gateway fetches
+);
+CREATE TABLE robot_session_records (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    kind TEXT NOT NULL,                -- state: one robot state; tips: a batch of tips
+    payload BLOB NOT NULL              -- msgpack [t_s, state] or [[t_s, x_mm, y_mm, z_mm, fixture_reference], ...]
+);
 """]
 
 

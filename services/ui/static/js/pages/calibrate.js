@@ -93,12 +93,16 @@ function initRobotSession(ctx) {
   // Load applies once a program is made (a teach operator's stays off anyway: it moves the robot).
   ctx.buttonRules.robotSession = () => ({ "rs-load": session.planId ? null : "make the program first" });
   document.getElementById("rs-plan").addEventListener("click", async () => {
-    const made = await ctx.act("make the session's program", () => command("calibrator", "robot_session_plan"));
+    const box = sessionBox();
+    if (box === null) return;
+    const made = await ctx.act("make the session's program", () => command("calibrator", "robot_session_plan", box));
     if (!made) return;
     session.planId = made.plan_id; session.poses = made.poses;
     document.getElementById("rs-park").value = made.park_s;
-    document.getElementById("rs-status").textContent = `${made.plan_id}: ${made.poses} poses, ${made.moves} moves; `
-      + "load it parked, then run it from the Run page";
+    document.getElementById("rs-box-min").value = made.box_min_user_mm.join(", ");
+    document.getElementById("rs-box-max").value = made.box_max_user_mm.join(", ");
+    document.getElementById("rs-status").textContent = `${made.plan_id}: ${made.poses} poses, ${made.moves} moves `
+      + `in the box ${boxText(made)} mm; load it parked, then run it from the Run page`;
     ctx.refreshButtons();
   });
   document.getElementById("rs-load").addEventListener("click", async () => {
@@ -124,6 +128,26 @@ function initRobotSession(ctx) {
   }
 }
 
+
+// The box fields: both empty (the calibrator's box), or both three numbers; null (and said) otherwise.
+function sessionBox() {
+  const text = (id) => document.getElementById(id).value.trim();
+  const [low, high] = [text("rs-box-min"), text("rs-box-max")];
+  if (!low && !high) return {};
+  const parse = (value) => { const v = value.split(/[\s,]+/).filter(Boolean).map(Number);
+    return v.length === 3 && v.every(Number.isFinite) ? v : null; };
+  const [min, max] = [parse(low), parse(high)];
+  if (!min || !max) {
+    document.getElementById("rs-status").textContent = "the box is two corners of three numbers each (x, y, z mm), "
+      + "or leave both empty for the calibrator's";
+    return null;
+  }
+  return { box_min_user_mm: min, box_max_user_mm: max };
+}
+
+function boxText(box) {
+  return box.box_min_user_mm.map((low, k) => `${fmt(low, 0)}..${fmt(box.box_max_user_mm[k], 0)}`).join(" x ");
+}
 
 function showSessionRun(state) {
   if (!state || !session.planId || state.plan_id !== session.planId) return;
@@ -198,6 +222,13 @@ function showSessionResult(id, frame, stored) {
       + "target back by it"],
     ["rigid fit RMS", `${fmt(r.rms_mm, 3)} mm (what the arm's and the bar's errors leave; the map takes it up)`],
     ["left by the map", `max ${fmt(Math.max(...(r.residuals_mm || [NaN])), 3)} mm over the poses`],
+    ["each pose from the others", r.held_out_median_mm == null ? "—"
+      : `median ${fmt(r.held_out_median_mm, 3)} mm, max ${fmt(r.held_out_max_mm, 3)} mm: the fit's accuracy over the `
+        + "box (each pose left out in turn and predicted by the fit on the rest)"],
+    ["TCP check", r.tcp_check_rms_mm == null ? "—" : `the turned tips lie ${fmt(r.tcp_check_rms_mm, 3)} mm RMS off their circle`],
+    ["box (user mm)", r.residual_map && r.residual_map.box_min_user_mm ? `${boxText({
+      box_min_user_mm: r.residual_map.box_min_user_mm, box_max_user_mm: r.residual_map.box_max_user_mm })}: `
+      + "seams outside it are planned with the map held at its edge (the plan warns)" : "—"],
     ["fixture reference", frame.fixture_reference || "none (tips not corrected for the bar's drift)"],
   ];
   document.getElementById("cal-result").innerHTML = `<table class="kv" id="cal-result-table">${kvRows(rows)}</table>`
