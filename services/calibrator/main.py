@@ -256,7 +256,7 @@ class Calibrator:
         return {"id": calibration.id, "frame": calibration.frame, "rms_mm": session["rms_mm"],
                 "tcp_error_tool_mm": session["tcp_error_tool_mm"], "poses": session["poses"],
                 "held_out_median_mm": session["held_out_median_mm"], "held_out_max_mm": session["held_out_max_mm"],
-                "tcp_check_rms_mm": session["tcp_check_rms_mm"]}
+                "tcp_check_rms_mm": session["tcp_check_rms_mm"], "unmeasured_moves": session["unmeasured_moves"]}
 
     def status(self, args: dict, operator: str | None) -> dict:
         # The block's geometry too: the UI draws the cuboid and the edges to trace from it.

@@ -189,21 +189,26 @@ class RobotSessions:
         """The frame document of the session (format 2, method robot_assisted), fitted from its poses."""
         poses, reference = self.measured()
         expected = len(self.plans[self.session_id]["moves"]) - 1
-        if len(poses) < expected:
-            missing = sorted(set(range(1, expected + 1)) - {p["move"] for p in poses})
-            raise PbdError(f"{len(poses)} of the {expected} parked poses measured: moves {missing[:8]} had fewer "
-                           f"than {MIN_TIPS} tips after settling (is the pointer clamped in the tool and in view?)")
+        missing = sorted(set(range(1, expected + 1)) - {p["move"] for p in poses})
+        unmeasured = (f"{len(poses)} of the {expected} parked poses measured: moves {missing[:8]}"
+                      f"{' and more' if len(missing) > 8 else ''} had fewer than {MIN_TIPS} tips after settling")
         try:
             fit = fit_session([p["commanded_user_mm"] for p in poses], [p["heading_deg"] for p in poses],
                               [p["tip_mocap_mm"] for p in poses])
         except CalibrationError as error:
+            if missing:
+                raise PbdError(f"{unmeasured} (is the pointer clamped in the tool and in view?), and the rest give "
+                               f"no frame: {error}") from None
             raise PbdError(f"the session's poses give no frame: {error}") from None
+        # A few poses lost (someone in the bar's view, a calibrator restart during a rest): the fit stands on
+        # the others, as long as they are enough for it (fit_session says when not), and says so.
+        warnings = [f"{unmeasured}: the frame is fitted without them"] if missing else []
         result = fit.to_json()
         return {"schema": FRAME_SCHEMA, "version": FRAME_VERSION,
                 "origin_mocap_mm": result["origin_mocap_mm"], "R_mocap_from_user": result["R_mocap_from_user"],
                 "tip_radius_mm": tip_radius_mm, "cuboid_height_mm": cuboid_height_mm, "method": "robot_assisted",
-                "fixture_reference": reference,
-                "robot_session": {"session_id": self.session_id, "tcp_error_tool_mm": result["tcp_error_tool_mm"],
+                "fixture_reference": reference, "diagnostics": {"warnings": warnings},
+                "robot_session": {"session_id": self.session_id, "unmeasured_moves": missing, "tcp_error_tool_mm": result["tcp_error_tool_mm"],
                                   "residual_map": result["residual_map"], "rms_mm": result["rms_mm"],
                                   "poses": result["poses"], "residuals_mm": result["residuals_mm"],
                                   "held_out_mm": result["held_out_mm"],

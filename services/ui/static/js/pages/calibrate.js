@@ -218,6 +218,8 @@ function showSessionResult(id, frame, stored) {
     ["session", r.session_id],
     ["origin (mocap mm)", (frame.origin_mocap_mm || []).map((v) => fmt(v, 2)).join(", ")],
     ["poses fitted", `${r.poses} (the tool at heading 0; ${(r.measured || []).length} rests measured in all)`],
+    ...((r.unmeasured_moves || []).length ? [["not measured", `⚠ moves ${r.unmeasured_moves.join(", ")}: too few tips `
+      + "at their rests (someone in the bar's view, a restart); the frame is fitted without them"]] : []),
     ["TCP error (tool mm)", `${fmt(tcp[0], 3)}, ${fmt(tcp[1], 3)} (along the tool: not seen); the planner moves every `
       + "target back by it"],
     ["rigid fit RMS", `${fmt(r.rms_mm, 3)} mm (what the arm's and the bar's errors leave; the map takes it up)`],
