@@ -152,6 +152,9 @@ services:
       PBD_ZENOH_USER: calibrator
       PBD_ZENOH_PASSWORD_FILE: /run/secrets/calibrator_password
       PBD_CALIBRATOR_DB_PATH: /var/lib/pbdcell/calibrator/calibrations.sqlite
+      # The robot-assisted session's box (user frame mm, x,y,z): where this cell's seams are.
+      PBD_CALIBRATOR_SESSION_BOX_MIN_USER_MM: ${PBD_SESSION_BOX_MIN_USER_MM:-40,-460,-57}
+      PBD_CALIBRATOR_SESSION_BOX_MAX_USER_MM: ${PBD_SESSION_BOX_MAX_USER_MM:-520,-140,3}
     secrets: [calibrator_password]
     volumes: [calibrations:/var/lib/pbdcell/calibrator]
     networks: [cell]
