@@ -190,8 +190,9 @@ class RobotSessions:
         poses, reference = self.measured()
         expected = len(self.plans[self.session_id]["moves"]) - 1
         missing = sorted(set(range(1, expected + 1)) - {p["move"] for p in poses})
-        unmeasured = (f"{len(poses)} of the {expected} parked poses measured: moves {missing[:8]}"
-                      f"{' and more' if len(missing) > 8 else ''} had fewer than {MIN_TIPS} tips after settling")
+        named = ", ".join(str(move) for move in missing[:8]) + (" and more" if len(missing) > 8 else "")
+        unmeasured = (f"{len(poses)} of the {expected} parked poses measured: move{'s' if len(missing) > 1 else ''} "
+                      f"{named} had fewer than {MIN_TIPS} tips after settling")
         try:
             fit = fit_session([p["commanded_user_mm"] for p in poses], [p["heading_deg"] for p in poses],
                               [p["tip_mocap_mm"] for p in poses])

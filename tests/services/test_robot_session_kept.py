@@ -162,15 +162,15 @@ def test_a_few_poses_lost_leave_a_frame_that_says_so_and_too_many_are_refused_by
     fit = frame["robot_session"]
     assert fit["unmeasured_moves"] == [2, 17] and fit["poses"] == 23
     assert frame["diagnostics"]["warnings"] == [
-        "26 of the 28 parked poses measured: moves [2, 17] had fewer than 20 tips after settling: "
+        "26 of the 28 parked poses measured: moves 2, 17 had fewer than 20 tips after settling: "
         "the frame is fitted without them"]
     assert np.linalg.norm(np.array(frame["origin_mocap_mm"]) - ORIGIN_MOCAP_MM) < 0.01
     assert np.allclose(fit["tcp_error_tool_mm"][:2], TCP_ERROR_TOOL_MM[:2], atol=0.005)
     assert session_with_rests_lost(tmp_path / "b", set()).frame(3.0, 80.0)["diagnostics"]["warnings"] == []
     # The TCP check's turns lost: no frame, and the moves named.
     turns = set(range(rs.TCP_CHECK_POSE + 2, rs.TCP_CHECK_POSE + 2 + len(rs.TCP_CHECK_HEADINGS_DEG) - 1))
-    with pytest.raises(PbdError, match=r"25 of the 28 parked poses measured: moves \[6, 7, 8\].*no frame.*TCP check"):
+    with pytest.raises(PbdError, match=r"25 of the 28 parked poses measured: moves 6, 7, 8 had.*no frame.*TCP check"):
         session_with_rests_lost(tmp_path / "c", turns).frame(3.0, 80.0)
     # Too few poses left for the map.
-    with pytest.raises(PbdError, match=r"moves \[1, 2, 3, 10, 11, 12, 13, 14\] and more.*no frame.*residual map"):
+    with pytest.raises(PbdError, match=r"moves 1, 2, 3, 10, 11, 12, 13, 14 and more had.*no frame.*residual map"):
         session_with_rests_lost(tmp_path / "d", {1, 2, 3, 10, 11, 12, 13, 14, 15}).frame(3.0, 80.0)

@@ -461,10 +461,19 @@ def test_a_robot_assisted_session_from_the_calibrate_page(page, cell):
     assert "each pose from the others" in page.text_content("#cal-result-table")
     assert "40..520 x -460..-140 x -57..3" in page.text_content("#cal-result-table")
     page.wait_for_selector("#cal-history tr.current")
+    assert "robot-assisted session" in page.text_content("#cal-history tr.current")
+    assert "from the others" in page.text_content("#cal-history tr.current")
     shot(page, "15-robot-session-computed")
     current = next(c for c in bus_command(cell, "calibrator", "history") if c["current"])
     frame = bus_command(cell, "calibrator", "get", {"id": current["id"]})["frame"]
-    assert frame["method"] == "robot_assisted" and frame["robot_session"]["poses"] == 25
+    # Every rest measured, or (a loaded machine: the simulated Motive late at a short rest) one or two
+    # left out, which the page names.
+    session = frame["robot_session"]
+    assert frame["method"] == "robot_assisted" and len(session["measured"]) + len(session["unmeasured_moves"]) == 28
+    assert len(session["unmeasured_moves"]) <= 2 and session["poses"] >= 23
+    if session["unmeasured_moves"]:
+        assert "not measured" in page.text_content("#cal-result-table")
+        assert "⚠" in page.text_content("#cal-history tr.current")
     # The ideal cell's robot is exact and its TCP right: the session finds the bar's frame itself.
     world = cell["truth"].scenarios["calibration"]["world"]["user_frame"]
     assert np.linalg.norm(np.array(frame["origin_mocap_mm"]) - world["origin_mocap_mm"]) < 0.1

@@ -54,7 +54,8 @@ class Calibration:
         return {"id": self.id, "created_ns": self.created_ns, "operator": self.operator, "method": self.frame.get("method"),
                 "origin_mocap_mm": self.frame.get("origin_mocap_mm"), "edge_angle_deg": self.frame.get("edge_angle_deg"),
                 "transverse_at_1m_mm": (self.frame.get("uncertainty") or {}).get("transverse_at_1m_mm"),
-                "warnings": (self.frame.get("diagnostics") or {}).get("warnings")}
+                "warnings": (self.frame.get("diagnostics") or {}).get("warnings"),
+                "held_out_median_mm": (self.frame.get("robot_session") or {}).get("held_out_median_mm")}
 
 
 def _pack(trace: np.ndarray) -> bytes:

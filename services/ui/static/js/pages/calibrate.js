@@ -218,7 +218,7 @@ function showSessionResult(id, frame, stored) {
     ["session", r.session_id],
     ["origin (mocap mm)", (frame.origin_mocap_mm || []).map((v) => fmt(v, 2)).join(", ")],
     ["poses fitted", `${r.poses} (the tool at heading 0; ${(r.measured || []).length} rests measured in all)`],
-    ...((r.unmeasured_moves || []).length ? [["not measured", `⚠ moves ${r.unmeasured_moves.join(", ")}: too few tips `
+    ...((r.unmeasured_moves || []).length ? [["not measured", `⚠ move${r.unmeasured_moves.length > 1 ? "s" : ""} ${r.unmeasured_moves.join(", ")}: too few tips `
       + "at their rests (someone in the bar's view, a restart); the frame is fitted without them"]] : []),
     ["TCP error (tool mm)", `${fmt(tcp[0], 3)}, ${fmt(tcp[1], 3)} (along the tool: not seen); the planner moves every `
       + "target back by it"],
@@ -285,7 +285,9 @@ async function loadHistory(ctx) {
     const t = c.transverse_at_1m_mm || {};
     const warn = (c.warnings || []).length ? ` ⚠ ${(c.warnings || []).length}` : "";
     // a robot-assisted frame has no edges: its row says so instead of empty figures
-    const figures = c.method === "robot_assisted" ? "<td colspan=\"2\">robot-assisted session</td>"
+    const figures = c.method === "robot_assisted" ? "<td>robot-assisted session</td><td>"
+        + (c.held_out_median_mm == null ? "—" : `each pose ${fmt(c.held_out_median_mm, 3)} mm (median, from the others)`)
+        + `${warn}</td>`
       : `<td>${fmt(c.edge_angle_deg, 3)}°</td><td>${fmt(t.x, 2)} / ${fmt(t.y, 2)} mm${warn}</td>`;
     return `<tr class="${c.current ? "current" : ""}"><td>${esc(c.id)}${c.current ? " (current)" : ""}</td>`
       + `<td>${when(c.created_ns)}</td><td>${esc(c.operator || "—")}</td>${figures}`
