@@ -76,11 +76,17 @@ class RobotSessions:
             self._keep_state(self._now(), RESTARTED)
 
     def _keep(self, kind: str, payload) -> None:
-        """A record for the store, written with those before it still waiting; while writes fail
-        (reported once) they wait in memory, in order, and go at the next write that succeeds."""
-        if self._store is None:
+        """A record for the store, written with those before it still waiting."""
+        if self._store is not None:
+            self._backlog.append((kind, payload))
+            self._write_backlog()
+
+    def _write_backlog(self) -> None:
+        """While writes fail (reported once) the records wait in memory, in order, for the next write that
+        succeeds: the next record's, or the flush's (twice a second, so a disk freed after the run
+        still gets them)."""
+        if not self._backlog:
             return
-        self._backlog.append((kind, payload))
         try:
             self._store.add(self._backlog)
         except StoreError as error:
@@ -151,6 +157,8 @@ class RobotSessions:
         pending, self._pending = self._pending, []
         if pending:
             self._keep("tips", pending)
+        elif self._store is not None:
+            self._write_backlog()
 
     def status(self) -> dict:
         with self._lock:
@@ -209,7 +217,8 @@ class RobotSessions:
                 "origin_mocap_mm": result["origin_mocap_mm"], "R_mocap_from_user": result["R_mocap_from_user"],
                 "tip_radius_mm": tip_radius_mm, "cuboid_height_mm": cuboid_height_mm, "method": "robot_assisted",
                 "fixture_reference": reference, "diagnostics": {"warnings": warnings},
-                "robot_session": {"session_id": self.session_id, "unmeasured_moves": missing, "tcp_error_tool_mm": result["tcp_error_tool_mm"],
+                "robot_session": {"session_id": self.session_id, "unmeasured_moves": missing,
+                                  "tcp_error_tool_mm": result["tcp_error_tool_mm"],
                                   "residual_map": result["residual_map"], "rms_mm": result["rms_mm"],
                                   "poses": result["poses"], "residuals_mm": result["residuals_mm"],
                                   "held_out_mm": result["held_out_mm"],

@@ -138,6 +138,8 @@ def test_a_full_disk_refuses_a_new_session_and_is_reported_during_one(tmp_path):
             sessions.new(None, rs.DEFAULT_BOX_MIN_USER_MM, rs.DEFAULT_BOX_MAX_USER_MM)
         assert sessions.session_id == session["session_id"]
         filler.unlink()
+        sessions.flush()                     # nothing new to write: the flush writes what waited
+        assert sessions.status()["kept"]
         run(cell, range(6, 7))
         assert sessions.status()["kept"]
         # What waited while the disk was full went to the store in order: a restarted process has it all.
