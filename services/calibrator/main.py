@@ -123,7 +123,8 @@ class Acquisitions:
         strokes = self.strokes(name)
         return np.vstack(strokes) if strokes else np.zeros((0, 4))
 
-    def feedback(self) -> dict:
+    def feedback(self, robot_session: dict | None = None) -> dict:
+        """The acquisition message; `robot_session`: the session's status beside it (RobotSessions.status)."""
         with self._lock:
             active = self.active
             samples = [s for stroke in self.buffers[active] for s in stroke] if active else []
@@ -134,7 +135,8 @@ class Acquisitions:
                 purpose=None if active is None else ("verify" if active.startswith("verify") else "calibrate"),
                 active=active is not None, points={k: self._points(k) for k in self.buffers},
                 strokes={k: self._strokes(k) for k in self.buffers},
-                span_mm=span, last_tip_mm=self.last_tip)
+                span_mm=span, last_tip_mm=self.last_tip,
+                **({} if robot_session is None else {"robot_session": robot_session}))
 
 
 def frame_message(calibration: Calibration, since_ns: int) -> dict:
@@ -296,7 +298,7 @@ def main(argv: list[str]) -> int:
             svc.command(name, getattr(calibrator, name))
         svc.subscribe(TOPICS["tip_pose"], calibrator.on_tip)
         svc.subscribe(TOPICS["robot_state"], calibrator.sessions.on_robot_state)
-        svc.every(0.5, lambda: feedback.send(calibrator.acquisitions.feedback()))
+        svc.every(0.5, lambda: feedback.send(calibrator.acquisitions.feedback(calibrator.sessions.status())))
         svc.every(0.5, calibrator.sessions.flush)
         svc.wait()
         calibrator.sessions.flush()     # a stop's last tips too

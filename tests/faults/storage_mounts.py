@@ -33,6 +33,22 @@ def tmpfs(path: Path, size: str):
         subprocess.run(["umount", "-l", str(path)], capture_output=True)
 
 
+@contextlib.contextmanager
+def tmpfs_if_possible(path: Path, size: str):
+    """(path, mounted): a tmpfs of `size` at `path` where this process may mount one, else the plain
+    directory (for fixtures whose other tests must run either way)."""
+    path.mkdir(parents=True, exist_ok=True)
+    try:
+        mounted = _mount("-t", "tmpfs", "-o", f"size={size},mode=0777", "tmpfs", str(path)).returncode == 0
+    except FileNotFoundError:
+        mounted = False
+    try:
+        yield path, mounted
+    finally:
+        if mounted:
+            subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
 def remount_read_only(path: Path) -> None:
     result = _mount("-o", "remount,ro", str(path))
     assert result.returncode == 0, result.stderr

@@ -14,6 +14,7 @@ from pbdcell.calibration import robot_session as rs
 from pbdcell.errors import PbdError
 from pbdcell.storage.calibrations import CalibrationStore
 from pbdcell.storage.robot_sessions import SessionStore
+from pbdcell_calibrator.main import Acquisitions
 from pbdcell_calibrator.session import RobotSessions
 from tests.faults.storage_mounts import fill, tmpfs
 
@@ -133,6 +134,8 @@ def test_a_full_disk_refuses_a_new_session_and_is_reported_during_one(tmp_path):
         status = sessions.status()
         assert not status["kept"] and "full" in status["keep_error"].lower(), status
         assert len(warnings) == 1 and "cannot be kept" in warnings[0]
+        # The calibrator's live feedback carries it to the Calibrate page (a valid message of the contract).
+        assert Acquisitions(100).feedback(status)["robot_session"] == status
         assert status["tips"] == 5 * 60      # in memory, nothing lost
         with pytest.raises(PbdError, match="cannot keep a new robot session"):
             sessions.new(None, rs.DEFAULT_BOX_MIN_USER_MM, rs.DEFAULT_BOX_MAX_USER_MM)

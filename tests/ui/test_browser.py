@@ -6,6 +6,7 @@ leaves a screenshot in artifacts/ui/. The tests of this module run in order on o
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import subprocess
@@ -21,6 +22,7 @@ from pbdcell.bus.config import BusConfig
 from pbdcell.bus.service import request
 from tests.cell.test_mocap_pipeline import udp_port_pair
 from tests.conftest import REPO, free_port
+from tests.faults.storage_mounts import fill, tmpfs_if_possible
 from tests.ui.uicell import (OPERATOR, PASSWORD, TEACHER, TEACHER_PASSWORD, SimTruth, gateway_available, start_ui,
                              wait_for_health)
 
@@ -35,7 +37,11 @@ def cell(ui_cell):
     processes, directory = ui_cell.processes, ui_cell.directory
     port = udp_port_pair()
     natnet = ["--command-port", str(port), "--data-port", str(port + 1)]
-    processes.start("calibrator", "calibrator", "--db-path", str(directory / "calibrator.sqlite"))
+    # The calibrator's database on a small disk of its own where one can be mounted: the robot-assisted
+    # session's test fills it to see the page say the session cannot be kept.
+    calibrator_disk = contextlib.ExitStack()
+    calibrator_dir, disk_mounted = calibrator_disk.enter_context(tmpfs_if_possible(directory / "calibrator", "16m"))
+    processes.start("calibrator", "calibrator", "--db-path", str(calibrator_dir / "calibrator.sqlite"))
     processes.start("planner", "planner", "--db-path", str(directory / "planner.sqlite"))
     processes.start("tracker", "tracker")
     processes.start("capture", "capture", "--source", "natnet", "--unicast", "--server", "127.0.0.1",
@@ -67,10 +73,12 @@ def cell(ui_cell):
     session = zenoh.open(BusConfig(cell_id="test", connect=(ui_cell.endpoint,)).zenoh_config_object())
     truth = SimTruth(session)
     state = {"base": base, "session": session, "truth": truth, "natnet": natnet, "processes": processes,
-             "directory": directory}
+             "directory": directory, "calibrator_disk": calibrator_dir if disk_mounted else None}
     yield state
     truth.close()
     session.close()
+    processes.stop_all()
+    calibrator_disk.close()
 
 
 @pytest.fixture(scope="module")
@@ -444,6 +452,15 @@ def test_a_robot_assisted_session_from_the_calibrate_page(page, cell):
     page.wait_for_function("document.querySelector('#rs-status').textContent.includes('loaded, resting 0.6 s')")
     state = bus_command(cell, "robot-gateway", "status")
     assert state["plan_id"].startswith("session-") and state["park_s"] == 0.6 and state["step_mode"]
+    if cell["calibrator_disk"] is not None:
+        # The calibrator's disk full while it records the session: the page says so, the session goes on,
+        # and once there is room again what waited is written and the warning goes.
+        filler = fill(cell["calibrator_disk"])
+        page.wait_for_function("!document.querySelector('#rs-kept').hidden", timeout=30_000)
+        assert "cannot be kept on disk" in page.text_content("#rs-kept")
+        shot(page, "14a-robot-session-disk-full")
+        filler.unlink()
+        page.wait_for_function("document.querySelector('#rs-kept').hidden", timeout=30_000)
     tab(page, "run")
     page.click("#run-clear")
     page.wait_for_selector("#run-arm:enabled")

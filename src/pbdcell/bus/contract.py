@@ -229,6 +229,9 @@ ACQUISITION = Schema(
               "with add_stroke adds one)", required=False),
         Field("span_mm", "float", "distance between the extreme points of the active buffer"),
         Field("last_tip_mm", "vec3", "latest tip", nullable=True),
+        Field("robot_session", "dict", "{session_id, robot_state, executed, tips, kept, keep_error}: the "
+              "robot-assisted session being recorded (session_id null before one); kept false while the "
+              "calibrator's database refuses its writes, keep_error says why", required=False),
     ),
 )
 

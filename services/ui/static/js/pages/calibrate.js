@@ -76,6 +76,7 @@ export function onLive(ctx, what) {
     const a = ctx.store.latest.calibration_acquisition;
     showAcquisition(a);
     showSteps(a);
+    showSessionKept(a.robot_session);
   }
   if (what === "user_frame" && ctx.page === "calibrate") loadHistory(ctx);
   if (what === "tracker_status" || what === "user_frame") showDriftCheck(ctx.store.latest);
@@ -147,6 +148,16 @@ function sessionBox() {
 
 function boxText(box) {
   return box.box_min_user_mm.map((low, k) => `${fmt(low, 0)}..${fmt(box.box_max_user_mm[k], 0)}`).join(" x ");
+}
+
+// The calibrator keeps the session on disk as it is recorded; a refused write is said here (the
+// session goes on in memory, and what waited is written once the disk takes it again).
+function showSessionKept(status) {
+  const kept = document.getElementById("rs-kept");
+  const problem = status && status.session_id && status.kept === false;
+  kept.hidden = !problem;
+  kept.textContent = problem ? `⚠ the session cannot be kept on disk: ${status.keep_error}; it goes on in memory `
+    + "(what waits for the disk would be lost with a calibrator restart)" : "";
 }
 
 function showSessionRun(state) {
