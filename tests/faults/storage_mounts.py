@@ -18,35 +18,36 @@ def _mount(*args: str) -> subprocess.CompletedProcess:
 
 
 @contextlib.contextmanager
-def tmpfs(path: Path, size: str):
-    """A tmpfs of `size` at `path` (skip if this process may not mount)."""
+def _tmpfs_mount(path: Path, size: str):
+    """Mount a tmpfs of `size` at `path` and yield None, or yield why it could not be mounted."""
     path.mkdir(parents=True, exist_ok=True)
     try:
         result = _mount("-t", "tmpfs", "-o", f"size={size},mode=0777", "tmpfs", str(path))
+        reason = None if result.returncode == 0 else f"cannot mount a tmpfs here: {result.stderr.strip()}"
     except FileNotFoundError:
-        pytest.skip("no mount command")
-    if result.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {result.stderr.strip()}")
+        reason = "no mount command"
     try:
-        yield path
+        yield reason
     finally:
-        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+        if reason is None:
+            subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+@contextlib.contextmanager
+def tmpfs(path: Path, size: str):
+    """A tmpfs of `size` at `path` (skip if this process may not mount)."""
+    with _tmpfs_mount(path, size) as reason:
+        if reason is not None:
+            pytest.skip(reason)
+        yield path
 
 
 @contextlib.contextmanager
 def tmpfs_if_possible(path: Path, size: str):
     """(path, mounted): a tmpfs of `size` at `path` where this process may mount one, else the plain
     directory (for fixtures whose other tests must run either way)."""
-    path.mkdir(parents=True, exist_ok=True)
-    try:
-        mounted = _mount("-t", "tmpfs", "-o", f"size={size},mode=0777", "tmpfs", str(path)).returncode == 0
-    except FileNotFoundError:
-        mounted = False
-    try:
-        yield path, mounted
-    finally:
-        if mounted:
-            subprocess.run(["umount", "-l", str(path)], capture_output=True)
+    with _tmpfs_mount(path, size) as reason:
+        yield path, reason is None
 
 
 def remount_read_only(path: Path) -> None:
