@@ -12,8 +12,6 @@ run: the frame from the parked poses, method robot_assisted). Every calibration 
 """
 from __future__ import annotations
 
-import argparse
-import sys
 import threading
 import time
 from typing import Annotated, Literal
@@ -21,10 +19,10 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field
 
-from pbdcell.bus.config import (ConfigError, ServiceSettings, Text, Vector3, add_setting_flags, load_bus_config,
-                                settings_from_args)
+from pbdcell.bus.config import ServiceSettings, Text, Vector3
 from pbdcell.bus.contract import ACQUISITION, TOPICS, USER_FRAME
 from pbdcell.bus.service import running
+from pbdcell.bus.startup import open_state, service_main, service_settings
 from pbdcell.calibration import fit_user_frame
 from pbdcell.calibration.contact import fit_user_frame_seated
 from pbdcell.calibration.edges import pooled_strokes
@@ -32,7 +30,6 @@ from pbdcell.calibration.robot_session import DEFAULT_BOX_MAX_USER_MM, DEFAULT_B
 from pbdcell.calibration.verify import verify_edge
 from pbdcell.errors import PbdError
 from pbdcell.storage.calibrations import Calibration, CalibrationStore
-from pbdcell.storage.database import EXIT_STATE_UNUSABLE, StateDirError
 from pbdcell.storage.robot_sessions import SessionStore
 
 from .session import RobotSessions
@@ -267,21 +264,10 @@ class Calibrator:
                 "robot_session": self.sessions.status()}
 
 
+@service_main("calibrator")
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="pbdcell calibrator", description=__doc__)
-    add_setting_flags(parser, CalibratorSettings)
-    args = vars(parser.parse_args(argv))
-    try:
-        settings = settings_from_args(CalibratorSettings, "calibrator", args)
-        bus = load_bus_config()
-    except ConfigError as error:
-        print(f"pbdcell calibrator: {error}", file=sys.stderr)
-        return 2
-    try:
-        store = CalibrationStore(settings.db_path)
-    except StateDirError as error:  # no restart can fix it: exit once, with the path and the reason
-        print(f"pbdcell calibrator: {error}", file=sys.stderr)
-        return EXIT_STATE_UNUSABLE
+    settings, bus, _ = service_settings("calibrator", CalibratorSettings, argv, description=__doc__)
+    store = open_state(CalibrationStore, settings.db_path)
     with running("calibrator", bus) as svc:
         frames = svc.publisher(TOPICS["user_frame"], latched=True)
         feedback = svc.publisher(TOPICS["calibration_acquisition"], reliable=False)

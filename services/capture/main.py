@@ -8,22 +8,20 @@ of sequence and lost frame numbers are counted on `capture_status`, never raised
 """
 from __future__ import annotations
 
-import argparse
 import select
 import socket
 import statistics
-import sys
 import time
 from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from pbdcell.bus.config import (ConfigError, NonNegativeFloat, NonNegativeInt, Port, ServiceSettings, Text,
-                                add_setting_flags, load_bus_config, settings_from_args)
+from pbdcell.bus.config import NonNegativeFloat, NonNegativeInt, Port, ServiceSettings, Text
 from pbdcell.bus.contract import CAPTURE_STATUS, MOCAP_MODELS, TOPICS
 from pbdcell.bus.recent import RecentWindow
 from pbdcell.bus.service import Service, running
+from pbdcell.bus.startup import StartupError, service_main, service_settings
 from pbdcell.errors import PbdError
 from pbdcell import natnet
 from pbdcell.mocap import mocap_frame_message
@@ -286,18 +284,14 @@ def run_sim(svc: Service, settings: CaptureSettings, client: proto.NatNetClient,
 SOURCES = {"natnet": run_natnet, "replay": run_replay, "sim": run_sim}
 
 
+@service_main("capture")
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="pbdcell capture", description=__doc__)
-    add_setting_flags(parser, CaptureSettings)
-    args = vars(parser.parse_args(argv))
+    settings, bus, _ = service_settings("capture", CaptureSettings, argv, description=__doc__)
     try:
-        settings = settings_from_args(CaptureSettings, "capture", args)
-        bus = load_bus_config()
         client = proto.NatNetClient(unicast=settings.unicast, version=settings.natnet_version or None,
                                     retry_s=SERVER_RETRY_S)
-    except (ConfigError, ValueError, PbdError) as error:
-        print(f"pbdcell capture: {error}", file=sys.stderr)
-        return 2
+    except (ValueError, PbdError) as error:
+        raise StartupError(str(error)) from None
     with running("capture", bus) as svc:
         svc.log.info("settings", **settings.model_dump())
         out = Publishing(svc, settings.source, client)

@@ -23,23 +23,22 @@ cameras), start_demo is refused: a take played back is not the seam in front of 
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import sys
 import threading
 import time
 from typing import Annotated
 
 from pydantic import Field
 
-from pbdcell.bus.config import ConfigError, ServiceSettings, Text, add_setting_flags, load_bus_config, settings_from_args
+from pbdcell.bus.config import ServiceSettings, Text
 from pbdcell.bus.contract import PLAN_ANNOUNCEMENT, RECORDING, TOPICS
 from pbdcell.bus.service import running
+from pbdcell.bus.startup import open_state, service_main, service_settings
 from pbdcell.errors import PbdError
 from pbdcell.planning import PlannerSettings, SeamCommand, validate_plan
 from pbdcell.planning.robot_session import plan_in_session
 from pbdcell.planning.weld_setup import WeldSettings
-from pbdcell.storage.database import EXIT_STATE_UNUSABLE, StateDirError, StoreError
+from pbdcell.storage.database import StoreError
 from pbdcell.storage.demonstrations import DemonstrationStore
 from pbdcell.welding import JOINT_TYPES, default_library
 from pbdcell.welding.joints import NOMINAL_WORK_ANGLE_DEG, SIDED_JOINTS
@@ -347,21 +346,10 @@ class Planner:
         }
 
 
+@service_main("planner")
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="pbdcell planner", description=__doc__)
-    add_setting_flags(parser, PlannerServiceSettings)
-    args = vars(parser.parse_args(argv))
-    try:
-        settings = settings_from_args(PlannerServiceSettings, "planner", args)
-        bus = load_bus_config()
-    except ConfigError as error:
-        print(f"pbdcell planner: {error}", file=sys.stderr)
-        return 2
-    try:
-        store = DemonstrationStore(settings.db_path)
-    except StateDirError as error:
-        print(f"pbdcell planner: {error}", file=sys.stderr)
-        return EXIT_STATE_UNUSABLE
+    settings, bus, _ = service_settings("planner", PlannerServiceSettings, argv, description=__doc__)
+    store = open_state(DemonstrationStore, settings.db_path)
     with running("planner", bus) as svc:
         try:
             for demo_id in store.recover():

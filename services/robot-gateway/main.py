@@ -25,18 +25,16 @@ never resumed: it is the last deliberate act before motion, so a restart asks fo
 """
 from __future__ import annotations
 
-import argparse
-import sys
 import threading
 from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from pbdcell.bus.config import (ConfigError, Port, Pose6, PositiveFloat, ServiceSettings, Text, Vector3,
-                                add_setting_flags, load_bus_config, settings_from_args)
+from pbdcell.bus.config import Port, Pose6, PositiveFloat, ServiceSettings, Text, Vector3
 from pbdcell.bus.contract import ROBOT_ALARMS, ROBOT_STATE, TOPICS
 from pbdcell.bus.service import Service, running
+from pbdcell.bus.startup import open_state, service_main, service_settings
 from pbdcell.calibration.robot_session import SESSION_PREFIX
 from pbdcell.errors import PbdError
 from pbdcell.robot import safety
@@ -46,7 +44,6 @@ from pbdcell.planning.plan_schema_v3 import upgrade_plan
 from pbdcell.robot.run_options import with_run_options
 from pbdcell.storage.alarms import AlarmLog
 from pbdcell.storage.runs import RunLog
-from pbdcell.storage.database import EXIT_STATE_UNUSABLE, StateDirError
 from pbdcell.welding.wiring import load_wiring
 
 FINAL_STATES = ("done", "halted", "error")
@@ -554,21 +551,10 @@ def refusals_noted(gateway: Gateway, name: str):
     return noted
 
 
+@service_main("robot-gateway")
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="pbdcell robot-gateway", description=__doc__)
-    add_setting_flags(parser, GatewaySettings)
-    args = vars(parser.parse_args(argv))
-    try:
-        settings = settings_from_args(GatewaySettings, "robot-gateway", args)
-        bus = load_bus_config()
-    except ConfigError as error:
-        print(f"pbdcell robot-gateway: {error}", file=sys.stderr)
-        return 2
-    try:
-        runlog = RunLog(settings.db_path)
-    except StateDirError as error:  # no restart can fix it: exit once, with the path and the reason
-        print(f"pbdcell robot-gateway: {error}", file=sys.stderr)
-        return EXIT_STATE_UNUSABLE
+    settings, bus, _ = service_settings("robot-gateway", GatewaySettings, argv, description=__doc__)
+    runlog = open_state(RunLog, settings.db_path)
     with running("robot-gateway", bus) as svc:
         states = svc.publisher(TOPICS["robot_state"], latched=True)
         alarm_topic = svc.publisher(TOPICS["robot_alarms"], latched=True)

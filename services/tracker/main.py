@@ -13,10 +13,8 @@ moved on purpose, or Motive was calibrated again: calibrate the user frame again
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import sys
 from collections import Counter
 from pathlib import Path
 from typing import Annotated, Callable, Literal
@@ -24,12 +22,12 @@ from typing import Annotated, Callable, Literal
 import numpy as np
 from pydantic import Field
 
-from pbdcell.bus.config import (ConfigError, NonNegativeInt, ServiceSettings, Text, add_setting_flags,
-                                load_bus_config, settings_from_args)
+from pbdcell.bus.config import NonNegativeInt, ServiceSettings, Text
 from pbdcell.bus.contract import TIP_POSE, TOPICS, TRACKER_STATUS
 from pbdcell.bus.packed import unpack_int32, unpack_vec3
 from pbdcell.bus.recent import RecentWindow
 from pbdcell.bus.service import running
+from pbdcell.bus.startup import StartupError, service_main, service_settings
 from pbdcell.errors import PbdError
 from pbdcell.geometry import quat_xyzw_from_matrix
 from pbdcell.tracking import default_pointer_model, load_pointer_model, tip_from_rigid_body, track_fit
@@ -166,16 +164,9 @@ def store_reference(path: Path, reference: FixtureReference) -> None:
     os.replace(partial, path)
 
 
+@service_main("tracker")
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="pbdcell tracker", description=__doc__)
-    add_setting_flags(parser, TrackerSettings)
-    args = vars(parser.parse_args(argv))
-    try:
-        settings = settings_from_args(TrackerSettings, "tracker", args)
-        bus = load_bus_config()
-    except ConfigError as error:
-        print(f"pbdcell tracker: {error}", file=sys.stderr)
-        return 2
+    settings, bus, _ = service_settings("tracker", TrackerSettings, argv, description=__doc__)
     reference_path = Path(settings.fixture_reference_path)
     reference, unusable = load_reference(reference_path) if settings.drift_check else (None, None)
     stored: list[tuple[bool, str]] = []  # (stored?, what) of each new reference, logged off the frame path
@@ -190,12 +181,9 @@ def main(argv: list[str]) -> int:
     try:
         tracker = Tracker(settings, reference, on_reference)
     except RecursionError:
-        print(f"pbdcell tracker: pointer model {settings.pointer_model}: JSON nested too deeply", file=sys.stderr)
-        return 2
+        raise StartupError(f"pointer model {settings.pointer_model}: JSON nested too deeply") from None
     except (ValueError, TypeError, KeyError, OSError, PbdError) as error:
-        print(f"pbdcell tracker: pointer model {settings.pointer_model}: {getattr(error, 'strerror', None) or error}",
-              file=sys.stderr)
-        return 2
+        raise StartupError(f"pointer model {settings.pointer_model}: {getattr(error, 'strerror', None) or error}") from None
     with running("tracker", bus) as svc:
         svc.log.info("pointer model", name=tracker.model.name, method=settings.method)
         if unusable:

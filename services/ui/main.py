@@ -13,8 +13,9 @@ import getpass
 import ssl
 import sys
 
-from pbdcell.bus.config import ConfigError, add_setting_flags, load_bus_config, settings_from_args
+from pbdcell.bus.config import ConfigError
 from pbdcell.bus.logs import setup_logging
+from pbdcell.bus.startup import StartupError, service_main, service_settings
 from pbdcell.errors import PbdError
 
 from .accounts import AccountsError, hash_password, load_accounts
@@ -50,35 +51,30 @@ def tls_files(settings: UiSettings) -> dict:
 def main(argv: list[str]) -> int:
     if argv[:1] == ["hash-password"]:
         return hash_password_main(argv[1:])
+    return serve(argv)
+
+
+@service_main("ui")
+def serve(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="pbdcell ui", description=__doc__.splitlines()[0])
-    add_setting_flags(parser, UiSettings)
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
-    args = vars(parser.parse_args(argv))
-    log_level = args.pop("log_level")
-    try:
-        settings = settings_from_args(UiSettings, "ui", args)
-        bus = load_bus_config()
-    except ConfigError as error:
-        print(f"pbdcell ui: {error}", file=sys.stderr)
-        return 2
+    settings, bus, args = service_settings("ui", UiSettings, argv, parser=parser)
     try:
         accounts = load_accounts(settings.accounts_file)
         tls = tls_files(settings)
     except (ConfigError, AccountsError) as error:
-        print(f"pbdcell ui: {error}", file=sys.stderr)
-        return 1
+        raise StartupError(str(error), 1) from None
     import uvicorn
 
     from .app import create_app
 
-    log = setup_logging("ui", log_level)
+    log = setup_logging("ui", args["log_level"])
     if not accounts:
         log.warning("no operator accounts: the UI is watch-only", accounts_file=settings.accounts_file)
     try:
         app = create_app(settings, bus, accounts, log)
     except PbdError as error:
-        print(f"pbdcell ui: {error}", file=sys.stderr)
-        return 1
+        raise StartupError(str(error), 1) from None
     # Open event streams would hold a graceful shutdown forever; give them two seconds.
     # log_config=None: uvicorn's own messages go through our JSON log lines too.
     # X-Forwarded-For only from the configured proxies: uvicorn's default believes loopback, and
