@@ -17,16 +17,17 @@ import time
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import AfterValidator, Field
 
-from pbdcell.bus.config import ServiceSettings, Text, Vector3
+from pbdcell.bus.config import Counts3, ServiceSettings, Text, Vector3
 from pbdcell.bus.contract import ACQUISITION, TOPICS, USER_FRAME
 from pbdcell.bus.service import running
 from pbdcell.bus.startup import open_state, service_main, service_settings
 from pbdcell.calibration import fit_user_frame
 from pbdcell.calibration.contact import fit_user_frame_seated
 from pbdcell.calibration.edges import pooled_strokes
-from pbdcell.calibration.robot_session import DEFAULT_BOX_MAX_USER_MM, DEFAULT_BOX_MIN_USER_MM
+from pbdcell.calibration.errors import CalibrationError
+from pbdcell.calibration.robot_session import DEFAULT_BOX_MAX_USER_MM, DEFAULT_BOX_MIN_USER_MM, GRID, check_grid
 from pbdcell.calibration.verify import verify_edge
 from pbdcell.errors import PbdError
 from pbdcell.storage.calibrations import Calibration, CalibrationStore
@@ -35,6 +36,13 @@ from pbdcell.storage.robot_sessions import SessionStore
 from .session import RobotSessions
 
 BUFFERS = ("x", "y", "verify_x", "verify_y")
+
+
+def _session_grid(value: tuple[int, int, int]) -> tuple[int, int, int]:
+    try:
+        return check_grid(value)
+    except CalibrationError as error:
+        raise ValueError(str(error)) from None
 
 
 class CalibratorSettings(ServiceSettings):
@@ -52,6 +60,9 @@ class CalibratorSettings(ServiceSettings):
         DEFAULT_BOX_MIN_USER_MM, description="the robot-assisted session's poses fill this box, its min corner "
                                              "(x,y,z user mm; around the work the seams are on)")
     session_box_max_user_mm: Vector3 = Field(DEFAULT_BOX_MAX_USER_MM, description="the box's max corner")
+    session_grid: Annotated[Counts3, AfterValidator(_session_grid)] = Field(
+        GRID, description="the session's poses along user x, y, z (x,y,z; at least 2 each, 20 to 100 in all: "
+                          "more poses, a better map, more robot time)")
 
 
 class Acquisitions:
@@ -231,17 +242,18 @@ class Calibrator:
 
     # -- the robot-assisted session (session.py)
     def robot_session_plan(self, args: dict, operator: str | None) -> dict:
-        """{box_min_user_mm, box_max_user_mm}: the box the poses fill (both or neither; the settings' box
-        when neither is given)."""
+        """{box_min_user_mm, box_max_user_mm, grid}: the box the poses fill (both or neither; the settings'
+        box when neither is given) and how many along user x, y, z (the settings' grid when not given)."""
         given = [key for key in ("box_min_user_mm", "box_max_user_mm") if args.get(key) is not None]
         if len(given) == 1:
             raise PbdError("robot_session_plan takes both box corners (box_min_user_mm and box_max_user_mm) or neither")
         low, high = ((args["box_min_user_mm"], args["box_max_user_mm"]) if given else
                      (self.settings.session_box_min_user_mm, self.settings.session_box_max_user_mm))
+        grid = self.settings.session_grid if args.get("grid") is None else args["grid"]
         current = self.store.current()
         frame = None if current is None else {"calibration_id": current.id, **{
             key: current.frame[key] for key in ("origin_mocap_mm", "R_mocap_from_user")}}
-        return self.sessions.new(frame, low, high)
+        return self.sessions.new(frame, low, high, grid)
 
     def get_session_plan(self, args: dict, operator: str | None) -> dict:
         return self.sessions.plan(str(args.get("id")))

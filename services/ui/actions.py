@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StrictInt
 
 
 class Args(BaseModel):
@@ -44,9 +44,11 @@ Point3 = tuple[float, float, float]
 
 
 class SessionPlanArgs(Args):
-    """The box the session's poses fill (user mm): both corners, or neither (the calibrator's setting)."""
+    """The box the session's poses fill (user mm): both corners, or neither (the calibrator's setting);
+    the grid of poses along user x, y, z (none: the calibrator's setting; it checks the counts)."""
     box_min_user_mm: Point3 | None = None
     box_max_user_mm: Point3 | None = None
+    grid: tuple[StrictInt, StrictInt, StrictInt] | None = None
 
 
 class IdArgs(Args):

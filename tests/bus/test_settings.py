@@ -165,3 +165,14 @@ def test_a_dataclass_style_post_init_still_runs_and_is_a_config_error():
     assert load_settings(Settings, "tracker", {}).limit == 1
     with pytest.raises(ConfigError, match="tracker settings: limit must be at most 5"):
         load_settings(Settings, "tracker", {"PBD_TRACKER_LIMIT": "7"})
+
+
+def test_the_calibrators_session_grid_from_the_environment_and_a_grid_it_cannot_fit_refused():
+    from pbdcell_calibrator.main import CalibratorSettings
+    assert load_settings(CalibratorSettings, "calibrator", {}).session_grid == (4, 3, 2)
+    assert load_settings(CalibratorSettings, "calibrator", {"PBD_CALIBRATOR_SESSION_GRID": "5, 4, 2"}).session_grid == (5, 4, 2)
+    for value, problem in (("2,2,2", "8 poses: the fit needs at least 20"), ("4,3", "item 3 is missing"), ("4,x,2", "integer")):
+        with pytest.raises(ConfigError) as caught:
+            load_settings(CalibratorSettings, "calibrator", {"PBD_CALIBRATOR_SESSION_GRID": value})
+        assert str(caught.value).startswith(f"PBD_CALIBRATOR_SESSION_GRID = {value!r} (environment): ")
+        assert problem in str(caught.value), str(caught.value)

@@ -63,9 +63,9 @@ def test_rests_run_from_the_state_that_says_so_to_the_next_one():
     assert rs.parked_tips([(1, 0.0, 0.3)], t, tips) == {}     # fewer than MIN_TIPS after settling
 
 
-def session_on_paper(seed=5, drift=(0.3, -0.2, 0.5)):
+def session_on_paper(seed=5, drift=(0.3, -0.2, 0.5), grid=rs.GRID):
     profile = cell_profile("paper")
-    commanded, headings = parked(rs.session_moves())
+    commanded, headings = parked(rs.session_moves(rs.session_poses(grid=grid)))
     rng = np.random.default_rng(seed)
     measured, _ = robot_held_tips_mm(profile, commanded, rng, headings_rad=np.radians(headings),
                                      drift_mm=np.array(drift))
@@ -143,19 +143,37 @@ def test_the_poses_fill_the_box_given_and_a_thin_or_broken_box_is_refused():
             rs.session_poses(broken, (300.0, 300.0, 40.0))
 
 
-def test_the_held_out_error_is_an_honest_estimate_of_the_error_between_the_poses():
+def test_the_grid_is_checked_and_fills_the_box():
+    assert rs.check_grid((4, 3, 2)) == (4, 3, 2) and rs.check_grid([2, 2, 5]) == (2, 2, 5)
+    poses = rs.session_poses(grid=(5, 4, 2))
+    assert len(poses) == 40 and len(np.unique(poses, axis=0)) == 40
+    assert [len(np.unique(poses[:, axis])) for axis in range(3)] == [5, 4, 2]
+    assert np.array_equal(poses.min(axis=0), rs.DEFAULT_BOX_MIN_USER_MM)
+    assert np.array_equal(poses.max(axis=0), rs.DEFAULT_BOX_MAX_USER_MM)
+    for grid, reason in (((1, 5, 5), "at least 2 poses along each axis"), ((2, 2, 4), "16 poses: the fit needs at least 20"),
+                         ((5, 5, 5), "more than 100"), ((True, 5, 4), "three whole numbers"),
+                         ((4.0, 3, 2), "three whole numbers"), ((4, 3), "three whole numbers"),
+                         ("432", "three whole numbers"), (None, "three whole numbers"), (7, "three whole numbers")):
+        with pytest.raises(CalibrationError, match=reason):
+            rs.session_poses(grid=grid)
+
+
+@pytest.mark.parametrize("grid", [rs.GRID, (5, 4, 2)])
+def test_the_held_out_error_is_an_honest_estimate_of_the_error_between_the_poses(grid):
     """Each pose predicted by the fit on the others: not flattering, as the in-sample residuals are, and
-    not far above what the fit really leaves at points it never saw (three sessions of the paper cell)."""
+    not far above what the fit really leaves at points it never saw (three sessions of the paper cell,
+    on the default grid and on a finer one)."""
     for seed in (5, 6, 7):
-        profile, rng, fit = session_on_paper(seed)
-        assert len(fit.held_out_mm) == fit.poses and np.all(fit.held_out_mm >= 0)
+        profile, rng, fit = session_on_paper(seed, grid=grid)
+        assert fit.poses == np.prod(grid) + 1 and len(fit.held_out_mm) == fit.poses and np.all(fit.held_out_mm >= 0)
         points = np.column_stack([rng.uniform(40, 520, 100), rng.uniform(-460, -140, 100), rng.uniform(-57, 3, 100)])
         offset = rs.parked_rotation(0.0) @ fit.tcp_error_tool_mm
         seen, _ = robot_held_tips_mm(profile, points - offset, rng, drift_mm=np.array([0.3, -0.2, 0.5]))
         mapped = points @ fit.R_mocap_from_user.T + fit.origin_mocap_mm + residual_at(points, fit.residual_map)
         true = np.median(np.linalg.norm(seen - mapped, axis=1))
-        assert np.median(fit.residuals_mm) < true < np.median(fit.held_out_mm) < 2.0 * true, (
-            seed, np.median(fit.residuals_mm), true, np.median(fit.held_out_mm))
+        assert true < np.median(fit.held_out_mm) < 2.0 * true, (seed, true, np.median(fit.held_out_mm))
+        if grid == rs.GRID:  # 30 coefficients on 24 poses: the in-sample residuals flatter (on 40 they need not)
+            assert np.median(fit.residuals_mm) < true, (seed, np.median(fit.residuals_mm), true)
         assert 0.0 < fit.tcp_check_rms_mm < 0.05
         document = fit.to_json()
         assert document["held_out_median_mm"] == np.median(fit.held_out_mm)

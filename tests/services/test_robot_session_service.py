@@ -72,10 +72,15 @@ def test_a_session_parks_the_robot_measures_each_pose_and_gives_the_frame(proces
     assert not refused["ok"] and "no robot session" in refused["error"]
     for args, reason in (({"box_min_user_mm": [0, 0, 0]}, "both box corners"),
                          ({"box_min_user_mm": [0, 0, 0], "box_max_user_mm": [300, 300, 5]}, "too thin along z"),
-                         ({"box_min_user_mm": "x", "box_max_user_mm": [300, 300, 50]}, "two user-frame points")):
+                         ({"box_min_user_mm": "x", "box_max_user_mm": [300, 300, 50]}, "two user-frame points"),
+                         ({"grid": [2, 2, 2]}, "8 poses: the fit needs at least 20"),
+                         ({"grid": [4, "3", 2]}, "three whole numbers"), ({"grid": 24}, "three whole numbers")):
         refused = calibrator("robot_session_plan", args)
         assert not refused["ok"] and reason in refused["error"], refused
-    session = ok(calibrator("robot_session_plan"))
+    finer = ok(calibrator("robot_session_plan", {"grid": [3, 3, 3]}))
+    assert finer["grid"] == [3, 3, 3] and finer["poses"] == 27 + 4  # and the TCP check's four turns
+    session = ok(calibrator("robot_session_plan"))  # a new one replaces it: the settings' grid
+    assert session["grid"] == [4, 3, 2] and session["poses"] == 24 + 4
     assert session["box_min_user_mm"] == [40.0, -460.0, -57.0] and session["box_max_user_mm"] == [520.0, -140.0, 3.0]
     assert session["plan_id"].startswith("session-") and session["poses"] == session["moves"] - 1
     refused = calibrator("compute_robot_session")

@@ -443,9 +443,14 @@ def test_a_robot_assisted_session_from_the_calibrate_page(page, cell):
     page.wait_for_function("document.querySelector('#rs-status').textContent.startsWith('the box is two corners')")
     page.fill("#rs-box-min", "40, -460, -57")
     page.fill("#rs-box-max", "520 -140 3")
+    page.fill("#rs-grid", "4, 3.5, 2")                           # not whole numbers: said, nothing sent
+    page.click("#rs-plan")
+    page.wait_for_function("document.querySelector('#rs-status').textContent.startsWith('the grid is three whole')")
+    page.fill("#rs-grid", "")                                    # the calibrator's grid
     page.click("#rs-plan")
     page.wait_for_function("document.querySelector('#rs-status').textContent.includes('29 moves')")
     assert "in the box 40..520 x -460..-140 x -57..3 mm" in page.text_content("#rs-status")
+    assert "a grid of 4 x 3 x 2" in page.text_content("#rs-status") and page.input_value("#rs-grid") == "4, 3, 2"
     page.fill("#rs-park", "0.6")
     page.wait_for_selector("#rs-load:enabled")
     page.click("#rs-load")

@@ -56,6 +56,7 @@ Port = Annotated[int, Field(ge=1, le=65535)]
 Vector3 = Annotated[tuple[FiniteFloat, FiniteFloat, FiniteFloat], NoDecode, BeforeValidator(_comma_list)]
 Pose6 = Annotated[tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat],
                   NoDecode, BeforeValidator(_comma_list)]
+Counts3 = Annotated[tuple[PositiveInt, PositiveInt, PositiveInt], NoDecode, BeforeValidator(_comma_list)]
 
 
 def _endpoints(value: tuple[str, ...]) -> tuple[str, ...]:
@@ -366,7 +367,7 @@ def settings_from_args(cls: type[ServiceSettings], service: str, args: Mapping[s
 __all__ = ["BusConfig", "ConfigError", "ServiceSettings", "load_bus_config", "load_settings", "add_setting_flags",
            "settings_from_args", "argument_type", "port_argument", "port_or_zero_argument", "count_argument",
            "rate_argument", "speed_factor_argument", "positive_argument", "env_prefix", "field", "FiniteFloat", "PositiveFloat", "NonNegativeFloat",
-           "PositiveInt", "NonNegativeInt", "Port", "Vector3", "Pose6", "Text"]
+           "PositiveInt", "NonNegativeInt", "Port", "Vector3", "Pose6", "Counts3", "Text"]
 
 
 # -- documentation ----------------------------------------------------------------------------------

@@ -32,6 +32,8 @@ from .robot_assisted import fit_residual_map, fit_transform, residual_at, tcp_ci
 DEFAULT_BOX_MIN_USER_MM = (40.0, -460.0, -57.0)
 DEFAULT_BOX_MAX_USER_MM = (520.0, -140.0, 3.0)
 GRID = (4, 3, 2)                           # poses along user x, y, z: 24, enough for the map's 10 terms twice
+MIN_GRID_POSES = 20                         # the map's 10 terms twice (robot_assisted.fit_residual_map)
+MAX_GRID_POSES = 100                        # each pose costs a rest and a move: minutes of robot time
 MIN_EXTENT_MM = (50.0, 50.0, 20.0)         # a thinner box leaves the transform's angles to the bar's noise
 TCP_CHECK_POSE = 4                          # the pose where the tool turns
 TCP_CHECK_HEADINGS_DEG = (90.0, 180.0, 270.0, 0.0)  # after heading 0 there, and back to 0 before going on
@@ -43,9 +45,28 @@ MIN_TIPS = 20                               # a rest with fewer tips is not meas
 DOWN = np.diag([1.0, -1.0, -1.0])           # the tool pointing down, its x along user +X (Comau ZYZ 0, 180, 180)
 
 
+def check_grid(grid) -> tuple[int, int, int]:
+    """A grid of poses (along user x, y, z) the session can fit: at least 2 along each axis (a box
+    has two faces), MIN_GRID_POSES to MAX_GRID_POSES in all."""
+    try:
+        counts = tuple(grid)
+    except TypeError:
+        counts = ()
+    if len(counts) != 3 or any(type(n) is not int for n in counts):  # bool, float and text are not counts
+        raise CalibrationError("a session grid is three whole numbers of poses, along user x, y and z")
+    if min(counts) < 2:
+        raise CalibrationError(f"a session grid needs at least 2 poses along each axis, not {list(counts)}")
+    total = counts[0] * counts[1] * counts[2]
+    if not MIN_GRID_POSES <= total <= MAX_GRID_POSES:
+        raise CalibrationError(f"a session grid of {list(counts)} has {total} poses: the fit needs at least "
+                               f"{MIN_GRID_POSES}, and more than {MAX_GRID_POSES} would hold the robot too long")
+    return counts
+
+
 def session_poses(box_min_user_mm=DEFAULT_BOX_MIN_USER_MM, box_max_user_mm=DEFAULT_BOX_MAX_USER_MM,
                   grid=GRID) -> np.ndarray:
-    """The parked poses (N, 3, user mm): a grid filling the box, corners included, x slowest."""
+    """The parked poses (N, 3, user mm): a grid (check_grid) filling the box, corners included, x slowest."""
+    grid = check_grid(grid)
     try:
         low = np.array(box_min_user_mm, dtype=float).reshape(3)
         high = np.array(box_max_user_mm, dtype=float).reshape(3)

@@ -94,16 +94,19 @@ function initRobotSession(ctx) {
   // Load applies once a program is made (a teach operator's stays off anyway: it moves the robot).
   ctx.buttonRules.robotSession = () => ({ "rs-load": session.planId ? null : "make the program first" });
   document.getElementById("rs-plan").addEventListener("click", async () => {
-    const box = sessionBox();
-    if (box === null) return;
-    const made = await ctx.act("make the session's program", () => command("calibrator", "robot_session_plan", box));
+    const box = sessionBox(), grid = sessionGrid();
+    if (box === null || grid === null) return;
+    const made = await ctx.act("make the session's program",
+      () => command("calibrator", "robot_session_plan", { ...box, ...grid }));
     if (!made) return;
     session.planId = made.plan_id; session.poses = made.poses;
     document.getElementById("rs-park").value = made.park_s;
     document.getElementById("rs-box-min").value = made.box_min_user_mm.join(", ");
     document.getElementById("rs-box-max").value = made.box_max_user_mm.join(", ");
-    document.getElementById("rs-status").textContent = `${made.plan_id}: ${made.poses} poses, ${made.moves} moves `
-      + `in the box ${boxText(made)} mm; load it parked, then run it from the Run page`;
+    document.getElementById("rs-grid").value = made.grid.join(", ");
+    document.getElementById("rs-status").textContent = `${made.plan_id}: ${made.poses} poses (a grid of `
+      + `${made.grid.join(" x ")} and the TCP check's turns), ${made.moves} moves in the box ${boxText(made)} mm; `
+      + "load it parked, then run it from the Run page";
     ctx.refreshButtons();
   });
   document.getElementById("rs-load").addEventListener("click", async () => {
@@ -146,6 +149,20 @@ function sessionBox() {
   return { box_min_user_mm: min, box_max_user_mm: max };
 }
 
+// The grid field: empty (the calibrator's grid), or three whole numbers; null (and said) otherwise.
+// The calibrator checks the counts themselves and says why it refuses.
+function sessionGrid() {
+  const value = document.getElementById("rs-grid").value.trim();
+  if (!value) return {};
+  const counts = value.split(/[\s,x]+/).filter(Boolean).map(Number);
+  if (counts.length !== 3 || !counts.every(Number.isInteger)) {
+    document.getElementById("rs-status").textContent = "the grid is three whole numbers of poses (along x, y, z), "
+      + "or leave it empty for the calibrator's";
+    return null;
+  }
+  return { grid: counts };
+}
+
 function boxText(box) {
   return box.box_min_user_mm.map((low, k) => `${fmt(low, 0)}..${fmt(box.box_max_user_mm[k], 0)}`).join(" x ");
 }
@@ -162,6 +179,9 @@ function showSessionKept(status) {
 
 function showSessionRun(state) {
   if (!state || !session.planId || state.plan_id !== session.planId) return;
+  // Loaded, not yet started: the load's own line says what to do next. The gateway's state for the load
+  // can arrive after its reply, and must not replace that line with "loaded, 0 of 29 moves".
+  if (state.state === "loaded") return;
   const resting = state.step_waiting != null && state.step_waiting === state.executed + 1;
   document.getElementById("rs-status").textContent = `${session.planId}: ${state.state}, ${state.executed} of `
     + `${state.count} moves${resting && state.state === "running" ? `, resting at pose ${state.executed}` : ""}`
