@@ -190,12 +190,7 @@ def path_accuracy_repeatability(reference: SeamPath, runs, spacing_mm: float = 1
     runs = [np.asarray(run, dtype=float) for run in runs]
     if len(runs) < 2:
         raise FigureError(f"path repeatability needs at least 2 runs, got {len(runs)}")
-    centres, tangents = stations(reference, spacing_mm)
-    crossings = np.stack([normal_plane_crossings(centres, tangents, run, max_offset_mm) for run in runs])
-    complete = np.all(np.isfinite(crossings[..., 0]), axis=0)
-    if not complete.any():
-        raise FigureError("no normal plane of the reference is crossed by every run")
-    crossings, centres = crossings[:, complete], centres[complete]
+    crossings, centres, complete = _crossed_by_all(reference, runs, spacing_mm, max_offset_mm, "reference", "run")
     barycentres = crossings.mean(axis=0)
     accuracy = np.linalg.norm(barycentres - centres, axis=1)
     spread = np.linalg.norm(crossings - barycentres, axis=2)  # (runs, planes)
@@ -210,6 +205,18 @@ def path_accuracy_repeatability(reference: SeamPath, runs, spacing_mm: float = 1
                         "repeatability_mm": repeat.tolist()}}
 
 
+def _crossed_by_all(reference: SeamPath, paths: list, spacing_mm: float, max_offset_mm: float, reference_name: str,
+                    path_name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each path's crossings (paths, planes, 3) of the reference's normal planes that every path crosses,
+    those planes' centres, and which of the reference's stations they are (a boolean mask)."""
+    centres, tangents = stations(reference, spacing_mm)
+    crossings = np.stack([normal_plane_crossings(centres, tangents, path, max_offset_mm) for path in paths])
+    complete = np.all(np.isfinite(crossings[..., 0]), axis=0)
+    if not complete.any():
+        raise FigureError(f"no normal plane of the {reference_name} is crossed by every {path_name}")
+    return crossings[:, complete], centres[complete], complete
+
+
 def demonstration_precision(reference: SeamPath, demonstrations, spacing_mm: float = 1.0,
                             max_offset_mm: float = 10.0) -> dict:
     """ISO 5725 trueness and precision of repeated demonstrations of one known seam.
@@ -222,12 +229,8 @@ def demonstration_precision(reference: SeamPath, demonstrations, spacing_mm: flo
     demonstrations = [np.asarray(d, dtype=float) for d in demonstrations]
     if len(demonstrations) < 2:
         raise FigureError(f"precision needs at least 2 demonstrations, got {len(demonstrations)}")
-    centres, tangents = stations(reference, spacing_mm)
-    crossings = np.stack([normal_plane_crossings(centres, tangents, d, max_offset_mm) for d in demonstrations])
-    complete = np.all(np.isfinite(crossings[..., 0]), axis=0)
-    if not complete.any():
-        raise FigureError("no normal plane of the seam is crossed by every demonstration")
-    crossings, centres = crossings[:, complete], centres[complete]
+    crossings, centres, complete = _crossed_by_all(reference, demonstrations, spacing_mm, max_offset_mm, "seam",
+                                                   "demonstration")
     k, planes = len(demonstrations), int(complete.sum())
     barycentres = crossings.mean(axis=0)
     bias = np.linalg.norm(barycentres - centres, axis=1)
