@@ -140,6 +140,8 @@ class Recorder:
             if session is not None:  # a robot-assisted frame: its residual map and TCP error go with the demonstration
                 self._frame["robot_session"] = {key: session[key] for key in
                                                 ("session_id", "residual_map", "tcp_error_tool_mm")}
+                # and its own error estimate (a frame made before it had one has none: not checked)
+                self._frame["robot_session"]["held_out_max_mm"] = session.get("held_out_max_mm")
 
     def on_tip(self, tip: dict) -> None:
         t = tip["mocap_timestamp_s"] if tip["mocap_timestamp_s"] is not None else tip["receive_time_ns"] / 1e9

@@ -108,9 +108,14 @@ def test_a_demonstration_under_a_robot_assisted_frame_is_planned_through_its_map
     # The same map fitted on poses far from the seam: the plan says the seams leave the session's box.
     elsewhere = {**session, "residual_map": {**session["residual_map"], "box_min_user_mm": [200.0, 200.0, 0.0],
                                              "box_max_user_mm": [500.0, 400.0, 50.0]}}
+    # A session whose frame misses its own poses by more than the plan's tolerance (a box much larger than
+    # its grid follows, say): the plan says so; one within it says nothing.
+    loose = {**session, "held_out_max_mm": 0.53}
+    session = {**session, "held_out_max_mm": 0.12}
     plans = {}
     for name, frame_doc in (("edges", dict(frame)), ("session", {**frame, "robot_session": session}),
-                            ("elsewhere", {**frame, "robot_session": elsewhere})):
+                            ("elsewhere", {**frame, "robot_session": elsewhere}),
+                            ("loose", {**frame, "robot_session": loose})):
         store = DemonstrationStore(tmp_path / f"{name}.sqlite")
         planner = Planner(PlannerServiceSettings(db_path=str(tmp_path / f"{name}.sqlite")), store, lambda message: None)
         planner.on_frame({**frame, "frame": frame_doc})
@@ -126,6 +131,9 @@ def test_a_demonstration_under_a_robot_assisted_frame_is_planned_through_its_map
     outside = [w for w in plans["elsewhere"]["warnings"] if "outside the robot session's box" in w]
     assert len(outside) == 1 and "200..500 x 200..400 x 0..50" in outside[0], plans["elsewhere"]["warnings"]
     assert not [w for w in plans["session"]["warnings"] if "robot session" in w]
+    missed = [w for w in plans["loose"]["warnings"] if "misses its own poses" in w]
+    assert len(missed) == 1 and "up to 0.53 mm" in missed[0] and "0.2 mm tolerance" in missed[0], plans["loose"]["warnings"]
+    assert not [w for w in plans["elsewhere"]["warnings"] if "misses its own poses" in w]  # no estimate: not checked
     # A constant map held at the box's edge is the same constant: the targets do not move.
     assert [m["to_mm"] for m in plans["elsewhere"]["moves"]] == [m["to_mm"] for m in plans["session"]["moves"]]
     R = demo.R_mocap_from_user

@@ -16,8 +16,9 @@ from .tool_correction import with_tcp_correction
 def plan_in_session(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation, settings, session: dict | None,
                     **options) -> dict:
     """`plan_demonstration` in the frame of a robot-assisted session. `session`: the frame file's
-    `robot_session` ({session_id, tcp_error_tool_mm, residual_map}; a null residual_map or TCP error
-    is not applied), or None for a frame of another method (planned as it is)."""
+    `robot_session` ({session_id, tcp_error_tool_mm, residual_map, held_out_max_mm}; a null residual_map
+    or TCP error is not applied, a missing held_out_max_mm not checked), or None for a frame of another
+    method (planned as it is)."""
     if session is None:
         return plan_demonstration(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation, settings, **options)
     tips, residual_map = tip_mocap_mm, None
@@ -27,6 +28,7 @@ def plan_in_session(tip_t_s, tip_mocap_mm, frame_origin, frame_rotation, setting
     plan = plan_demonstration(tip_t_s, tips, frame_origin, frame_rotation, settings, **options)
     if residual_map is not None:
         _warn_outside(plan, residual_map)
+    _warn_held_out(plan, session.get("held_out_max_mm"))
     if session.get("tcp_error_tool_mm") is not None:
         plan = with_tcp_correction(plan, session["tcp_error_tool_mm"])
     plan["settings"]["robot_session"] = {"session_id": session.get("session_id"),
@@ -47,6 +49,16 @@ def _warn_outside(plan: dict, residual_map: dict) -> None:
             f"the seams reach {beyond.max():.0f} mm outside the robot session's box (its poses span "
             f"{_box_text(residual_map)} mm): beyond {DOMAIN_MARGIN_MM:g} mm its map is held, not fitted; "
             "run a session around this work")
+
+
+def _warn_held_out(plan: dict, held_out_max_mm: float | None) -> None:
+    """A warning on the plan when the session's frame, by its own estimate (each parked pose predicted
+    from the others), misses by more than the plan is asked to hold: that error adds to the plan's."""
+    if held_out_max_mm is not None and held_out_max_mm > plan["tolerance_mm"]:
+        plan["warnings"].append(
+            f"the robot session's frame misses its own poses by up to {held_out_max_mm:.2f} mm (each predicted "
+            f"from the others), more than this plan's {plan['tolerance_mm']:g} mm tolerance: a finer grid of poses "
+            "(session_grid) or a box closer around the work brings it down")
 
 
 def _box_text(residual_map: dict) -> str:
