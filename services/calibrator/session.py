@@ -26,8 +26,8 @@ from scipy.spatial.transform import Rotation
 from pbdcell.calibration.errors import CalibrationError
 from pbdcell.calibration.frame_file import FRAME_SCHEMA, FRAME_VERSION
 from pbdcell.calibration.robot_session import (
-    GRID, MIN_TIPS, QUAT, SESSION_PREFIX, TCP_CHECK_HEADINGS_DEG, check_grid, fit_session, parked_tips, parked_windows,
-    session_moves, session_plan, session_poses, tool_heading_deg)
+    GRID, MIN_TIPS, QUAT, SESSION_PREFIX, TCP_CHECK_HEADINGS_DEG, fit_session, parked_tips, parked_windows, session_moves,
+    session_plan, session_poses, tool_heading_deg)
 from pbdcell.errors import PbdError
 from pbdcell.storage.database import StoreError
 from pbdcell.storage.robot_sessions import SessionStore
@@ -103,7 +103,7 @@ class RobotSessions:
     def new(self, frame: dict | None, box_min_user_mm, box_max_user_mm, grid=GRID) -> dict:
         session_id = f"{SESSION_PREFIX}{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:6]}"
         try:
-            poses = session_poses(box_min_user_mm, box_max_user_mm, grid)
+            poses = session_poses(box_min_user_mm, box_max_user_mm, grid)  # checks the grid too (check_grid)
         except CalibrationError as error:
             raise PbdError(str(error)) from None
         moves = session_moves(poses)
@@ -120,7 +120,7 @@ class RobotSessions:
             self._pending, self._backlog = [], []
         return {"session_id": session_id, "plan_id": session_id, "moves": len(moves), "poses": len(moves) - 1,
                 "park_s": PARK_S, "box_min_user_mm": poses.min(axis=0).tolist(),
-                "box_max_user_mm": poses.max(axis=0).tolist(), "grid": list(check_grid(grid))}
+                "box_max_user_mm": poses.max(axis=0).tolist(), "grid": list(grid)}
 
     def plan(self, plan_id: str) -> dict:
         with self._lock:
